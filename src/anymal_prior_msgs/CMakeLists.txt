@@ -1,0 +1,21 @@
+cmake_minimum_required(VERSION 3.8)
+project(anymal_prior_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/ElevationMap.msg"
+  "msg/FootHeightScan.msg"
+  "msg/FootContacts.msg"
+  "msg/SparseLidarScan.msg"
+  "msg/PolicyState.msg"
+  "srv/ResetRobot.srv"
+  "srv/SetTerrain.srv"
+  DEPENDENCIES std_msgs geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,265 @@
+"""ROS 2 shell of the MuJoCo simulation: publishes sensors, takes joint targets by name.
+
+Topics (frames per REP-105: odom -> base; stamps are simulation time, also published on /clock):
+  pub /clock (rosgraph_msgs/Clock), /joint_states (sensor_msgs/JointState), /imu/data (sensor_msgs/Imu),
+      /odom (nav_msgs/Odometry), /lidar/points (sensor_msgs/PointCloud2), /elevation_map
+      (anymal_prior_msgs/ElevationMap), /foot_contacts (anymal_prior_msgs/FootContacts)
+  sub /joint_targets (sensor_msgs/JointState: name + position only)
+  srv /sim/reset (anymal_prior_msgs/ResetRobot), /sim/set_terrain (anymal_prior_msgs/SetTerrain)
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from anymal_prior_msgs.msg import ElevationMap, FootContacts
+from anymal_prior_msgs.srv import ResetRobot, SetTerrain
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+
+from . import robot as R
+from .commands import CommandError, CommandGate
+from .node_params import ConfigError, declare_validated
+from .params import Spec
+from .ros_msgs import make_cloud, stamp
+from .sensors import ElevationMapSpec, LidarPattern
+from .simulator import SimConfig, Simulator
+from .terrain import TERRAIN_NAMES
+
+NODE_NAME = "anymal_prior_sim_bridge"
+
+SCHEMA: dict[str, Spec] = {
+    "mode": Spec(str, choices=("realtime", "fast", "lockstep")),
+    "physics_rate_hz": Spec(float, 100.0, 1000.0),
+    "control_decimation": Spec(int, 1, 50),
+    "terrain": Spec(str, choices=TERRAIN_NAMES),
+    "difficulty": Spec(float, 0.0, 1.0),
+    "seed": Spec(int, 0, 2**31 - 1),
+    "kp": Spec(float, 0.0, 1000.0),
+    "kd": Spec(float, 0.0, 100.0),
+    "command_timeout_s": Spec(float, 0.0, 3600.0),
+    "lidar_enabled": Spec(bool),
+    "lidar_rate_hz": Spec(float, 0.1, 100.0),
+    "lidar_azimuth_resolution_deg": Spec(float, 0.05, 10.0),
+    "elevation_map_enabled": Spec(bool),
+    "elevation_map_rate_hz": Spec(float, 0.1, 100.0),
+    "elevation_map_size_m": Spec(float, 0.4, 20.0),
+    "elevation_map_resolution_m": Spec(float, 0.01, 1.0),
+    "elevation_map_noise_std_m": Spec(float, 0.0, 1.0),
+    "duration_s": Spec(float, 0.0, 1e9),
+    "video_path": Spec(str),
+    "video_fps": Spec(float, 1.0, 120.0),
+    "odom_frame": Spec(str),
+    "base_frame": Spec(str),
+    "lidar_frame": Spec(str),
+    "imu_frame": Spec(str),
+}
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _period(control_rate: float, rate: float, key: str) -> int:
+    """Control periods between publications of a sensor at ``rate``; must divide exactly."""
+    k = control_rate / rate
+    if abs(k - round(k)) > 1e-6 or round(k) < 1:
+        raise ConfigError(f"parameter '{key}': expected a rate dividing the control rate {control_rate:g} Hz, got {rate:g}")
+    return int(round(k))
+
+
+class SimBridge(Node):
+    """One class, parameters read once, callbacks that only convert and hand over."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        p = declare_validated(self, "anymal_prior_sim", "bridge.yaml", SCHEMA)
+        self.p = p
+        timing = R.Timing(physics_dt=1.0 / p["physics_rate_hz"], decimation=p["control_decimation"])
+        control_rate = 1.0 / timing.control_dt
+        self.lidar_every = _period(control_rate, p["lidar_rate_hz"], "lidar_rate_hz")
+        self.map_every = _period(control_rate, p["elevation_map_rate_hz"], "elevation_map_rate_hz")
+        spec = ElevationMapSpec(p["elevation_map_size_m"], p["elevation_map_resolution_m"])
+        if abs(spec.size / spec.resolution - spec.cells) > 1e-6:
+            raise ConfigError("parameter 'elevation_map_size_m': expected a multiple of elevation_map_resolution_m")
+        self.sim = Simulator(SimConfig(
+            terrain=p["terrain"], difficulty=p["difficulty"], seed=p["seed"], timing=timing,
+            actuation=R.Actuation(kp=p["kp"], kd=p["kd"]),
+            lidar=LidarPattern(azimuth_resolution_deg=p["lidar_azimuth_resolution_deg"]),
+            elevation=spec, elevation_noise_std=p["elevation_map_noise_std_m"]))
+        self.gate = CommandGate(p["command_timeout_s"])
+        self.period = 0
+        self._pending = False  # lockstep: a valid command arrived and the world may advance
+
+        self.pub_clock = self.create_publisher(Clock, "/clock", RELIABLE)
+        self.pub_joints = self.create_publisher(JointState, "/joint_states", RELIABLE)
+        self.pub_odom = self.create_publisher(Odometry, "/odom", RELIABLE)
+        self.pub_contacts = self.create_publisher(FootContacts, "/foot_contacts", RELIABLE)
+        self.pub_imu = self.create_publisher(Imu, "/imu/data", qos_profile_sensor_data)
+        self.pub_cloud = self.create_publisher(type(make_cloud(np.zeros((0, 3)), np.zeros(0), "", 0.0)),
+                                               "/lidar/points", qos_profile_sensor_data)
+        self.pub_map = self.create_publisher(ElevationMap, "/elevation_map", QoSProfile(depth=1))
+        self.create_subscription(JointState, "/joint_targets", self._on_targets, RELIABLE)
+        self.create_service(ResetRobot, "/sim/reset", self._on_reset)
+        self.create_service(SetTerrain, "/sim/set_terrain", self._on_set_terrain)
+
+        self.video = None
+        if p["video_path"]:
+            from .render import SceneRenderer, VideoWriter
+            self.renderer, self.video = SceneRenderer(self.sim.model, 640, 360), VideoWriter(p["video_path"], p["video_fps"])
+            self.video_every = max(1, int(round(control_rate / p["video_fps"])))
+        self.get_logger().info(
+            f"{p['mode']} at {p['physics_rate_hz']:g} Hz physics / {control_rate:g} Hz control on "
+            f"'{p['terrain']}' (difficulty {p['difficulty']:g}, seed {p['seed']}); joints {', '.join(R.JOINT_NAMES)}")
+
+    # --- callbacks: convert and hand over --------------------------------------------------
+    def _on_targets(self, msg: JointState) -> None:
+        try:
+            acc = self.gate.submit(self.sim.time, msg.name, msg.position, msg.velocity, msg.effort)
+        except CommandError as e:
+            self.get_logger().error(f"rejected /joint_targets: {e}; keeping the last valid target",
+                                    throttle_duration_sec=1.0)
+            return
+        if acc.clamped:
+            self.get_logger().warning(f"/joint_targets clamped to joint limits: {acc.clamped}",
+                                      throttle_duration_sec=1.0)
+        self._pending = True
+
+    def _on_reset(self, req: ResetRobot.Request, res: ResetRobot.Response) -> ResetRobot.Response:
+        xy = None if req.use_spawn else (req.x, req.y)
+        self.sim.reset(xy, req.yaw)
+        self.gate.reset()
+        res.success, res.message = True, f"reset at {tuple(np.round(self.sim.base_state().position, 3))}"
+        self._publish_state()
+        return res
+
+    def _on_set_terrain(self, req: SetTerrain.Request, res: SetTerrain.Response) -> SetTerrain.Response:
+        try:
+            self.sim.set_terrain(req.name, req.difficulty, req.seed)
+        except ValueError as e:
+            res.success, res.message = False, str(e)
+            return res
+        self.gate.reset()
+        if self.video is not None:
+            from .render import SceneRenderer
+            self.renderer.close()
+            self.renderer = SceneRenderer(self.sim.model, 640, 360)
+        res.success, res.message = True, f"terrain '{req.name}' difficulty {req.difficulty:g} seed {req.seed}"
+        self._publish_state()
+        return res
+
+    # --- the loop ------------------------------------------------------------------------
+    def advance(self) -> None:
+        """One control period: apply the gated target, step physics, publish."""
+        self.sim.set_joint_targets(self.gate.target(self.sim.time))
+        self.sim.step_control()
+        self.period += 1
+        self._publish_state()
+        if self.p["lidar_enabled"] and self.period % self.lidar_every == 0:
+            pts, rings = self.sim.lidar_scan()
+            self.pub_cloud.publish(make_cloud(pts, rings, self.p["lidar_frame"], self.sim.time))
+        if self.p["elevation_map_enabled"] and self.period % self.map_every == 0:
+            self._publish_map()
+        if self.video is not None and self.period % self.video_every == 0:
+            self.video.add(self.renderer.frame(self.sim.data))
+
+    def _publish_state(self) -> None:
+        t = self.sim.time
+        st = stamp(t)
+        self.pub_clock.publish(Clock(clock=st))
+        q, dq, tau = self.sim.joint_state()
+        js = JointState(name=list(R.JOINT_NAMES), position=q.tolist(), velocity=dq.tolist(), effort=tau.tolist())
+        js.header.stamp = st
+        self.pub_joints.publish(js)
+        base = self.sim.base_state()
+        od = Odometry()
+        od.header.stamp, od.header.frame_id, od.child_frame_id = st, self.p["odom_frame"], self.p["base_frame"]
+        pos, qt = od.pose.pose.position, od.pose.pose.orientation
+        pos.x, pos.y, pos.z = base.position.tolist()
+        qt.w, qt.x, qt.y, qt.z = base.quat_wxyz.tolist()
+        tw = od.twist.twist
+        tw.linear.x, tw.linear.y, tw.linear.z = base.lin_vel_body.tolist()
+        tw.angular.x, tw.angular.y, tw.angular.z = base.ang_vel_body.tolist()
+        self.pub_odom.publish(od)
+        quat, gyro, acc = self.sim.imu()
+        imu = Imu()
+        imu.header.stamp, imu.header.frame_id = st, self.p["imu_frame"]
+        imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = quat.tolist()
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gyro.tolist()
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = acc.tolist()
+        self.pub_imu.publish(imu)
+        contact, force = self.sim.foot_contacts()
+        fc = FootContacts(foot_names=list(R.FOOT_NAMES), in_contact=contact.tolist(), normal_force=force.tolist())
+        fc.header.stamp, fc.header.frame_id = st, self.p["base_frame"]
+        self.pub_contacts.publish(fc)
+
+    def _publish_map(self) -> None:
+        centre, h = self.sim.elevation_map()
+        spec = self.sim.config.elevation
+        msg = ElevationMap(resolution=spec.resolution, size_x=spec.cells, size_y=spec.cells)
+        msg.header.stamp, msg.header.frame_id = stamp(self.sim.time), self.p["odom_frame"]
+        msg.center.x, msg.center.y = float(centre[0]), float(centre[1])
+        msg.heights = h.ravel()  # numpy float32 array: ix-major, as the message documents
+        self.pub_map.publish(msg)
+
+    def run(self, executor: SingleThreadedExecutor) -> None:
+        mode, duration = self.p["mode"], self.p["duration_s"]
+        dt = self.sim.config.timing.control_dt
+        self._publish_state()
+        subs_seen = 0
+        wall0, sim0 = time.monotonic(), self.sim.time
+        while rclpy.ok() and (duration <= 0 or self.sim.time < duration - 1e-9):
+            if mode == "lockstep":
+                executor.spin_once(timeout_sec=0.05)
+                n = self.pub_joints.get_subscription_count()
+                if n > subs_seen:  # a new controller: give it the current state to answer
+                    self._publish_state()
+                subs_seen = n
+                if self._pending:
+                    self._pending = False
+                    self.advance()
+                continue
+            executor.spin_once(timeout_sec=0.0)
+            self.advance()
+            if mode == "realtime":
+                lag = (self.sim.time - sim0) - (time.monotonic() - wall0)
+                if lag > 0:
+                    time.sleep(lag)  # pacing to the wall clock
+
+    def close(self) -> None:
+        if self.video is not None:
+            self.video.close()
+            self.renderer.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = SimBridge()
+    except (ConfigError, ValueError) as e:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"configuration error: {e}")
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        node.run(executor)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.close()
+        node.get_logger().info(f"stopped at sim time {node.sim.time:.3f} s; commands accepted "
+                               f"{node.gate.accepted}, rejected {node.gate.rejected}")
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

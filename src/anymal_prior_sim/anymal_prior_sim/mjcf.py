@@ -1,0 +1,158 @@
+"""MuJoCo model of ANYmal-D on a generated terrain, written from the constants in ``robot``.
+
+Geom groups, so that rays and rendering can choose what they see:
+  0  terrain that both collides and is ray-cast (ground plane, boxes)
+  1  robot (never hit by its own LiDAR)
+  2  heightfields (contact only: rays against them cost ~100x a mesh)
+  3  ray-only mesh copies of heightfields (no contact; hidden by MuJoCo's default render flags.
+     They must not be transparent: mj_ray skips geoms with alpha 0)
+Robot geoms collide only with terrain (contype 1 / conaffinity 0 against terrain 0 / 1): no
+self-collision, as in public ANYmal training configs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import mujoco
+
+from . import robot as R
+from .terrain import Terrain
+
+GROUP_TERRAIN, GROUP_ROBOT, GROUP_HFIELD, GROUP_RAY_MESH = 0, 1, 2, 3
+RAY_GEOMGROUP = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
+
+_ROBOT_GEOM = f'contype="1" conaffinity="0" group="{GROUP_ROBOT}"'
+_TERRAIN_GEOM = f'contype="0" conaffinity="1" group="{GROUP_TERRAIN}"'
+
+
+def _v(a) -> str:
+    return " ".join(f"{float(x):.6g}" for x in a)
+
+
+def _rod_inertia(mass: float, length: float, radius: float) -> str:
+    """Diagonal inertia of a solid rod, isotropic about its perpendiculars (an approximation)."""
+    perp = mass * (3 * radius**2 + length**2) / 12
+    return _v([perp, perp, max(perp, 0.5 * mass * radius**2)])
+
+
+def _leg_xml(leg: str) -> str:
+    haa, hfe, kfe, foot = R.leg_offsets(leg)
+    lo, hi = R.JOINT_LOWER[f"{leg}_HAA"], R.JOINT_UPPER[f"{leg}_HAA"]
+    sy = R.LEG_SIGNS[leg][1]
+    foot_sphere = foot + np.array([0.0, 0.0, R.FOOT_SPHERE_ABOVE_FOOT])
+    return f"""
+      <body name="{leg}_HIP" pos="{_v(haa)}">
+        <inertial pos="{_v(hfe / 2)}" mass="{R.HIP_MASS}" diaginertia="0.005 0.005 0.005"/>
+        <joint name="{leg}_HAA" axis="1 0 0" range="{lo} {hi}" limited="true"/>
+        <geom name="{leg}_HIP_collision" type="cylinder" size="0.06 0.04" pos="{_v(hfe)}" euler="1.5708 0 0" {_ROBOT_GEOM} rgba="0.8 0.3 0.1 1"/>
+        <body name="{leg}_THIGH" pos="{_v(hfe)}">
+          <inertial pos="{_v(kfe / 2)}" mass="{R.THIGH_MASS}" diaginertia="{_rod_inertia(R.THIGH_MASS, np.linalg.norm(kfe), 0.05)}"/>
+          <joint name="{leg}_HFE" axis="0 1 0"/>
+          <geom name="{leg}_THIGH_collision" type="capsule" size="0.045" fromto="0 {0.06 * sy:.4g} -0.03 {_v(kfe * [1, 1, 0.8])}" {_ROBOT_GEOM} rgba="0.15 0.15 0.15 1"/>
+          <body name="{leg}_SHANK" pos="{_v(kfe)}">
+            <inertial pos="{_v(foot / 2)}" mass="{R.SHANK_MASS}" diaginertia="{_rod_inertia(R.SHANK_MASS, np.linalg.norm(foot), 0.03)}"/>
+            <joint name="{leg}_KFE" axis="0 1 0"/>
+            <geom name="{leg}_SHANK_collision" type="capsule" size="0.03" fromto="{_v(foot * [0.1, 1, 0.05])} {_v(foot_sphere + [0, 0, 0.06])}" {_ROBOT_GEOM} rgba="0.8 0.3 0.1 1"/>
+            <geom name="{leg}_FOOT_collision" type="sphere" size="{R.FOOT_RADIUS}" pos="{_v(foot_sphere)}" {_ROBOT_GEOM} friction="1.0 0.005 0.0001" rgba="0.1 0.1 0.1 1"/>
+            <site name="{leg}_FOOT" pos="{_v(foot)}" size="0.01"/>
+          </body>
+        </body>
+      </body>"""
+
+
+def robot_xml(actuation: R.Actuation) -> tuple[str, str, str]:
+    """(worldbody fragment, actuator section, sensor section) of the robot."""
+    bx = R.BASE_BOX_SIZE / 2
+    ib = [R.BASE_MASS * (bx[1] ** 2 + bx[2] ** 2) * 4 / 12, R.BASE_MASS * (bx[0] ** 2 + bx[2] ** 2) * 4 / 12,
+          R.BASE_MASS * (bx[0] ** 2 + bx[1] ** 2) * 4 / 12]
+    body = f"""
+    <body name="base" pos="0 0 {R.DEFAULT_BASE_HEIGHT}">
+      <freejoint name="base"/>
+      <inertial pos="0 0 {R.BASE_BOX_OFFSET_Z}" mass="{R.BASE_MASS:.4f}" diaginertia="{_v(ib)}"/>
+      <geom name="base_collision" type="box" size="{_v(bx)}" pos="0 0 {R.BASE_BOX_OFFSET_Z}" {_ROBOT_GEOM} rgba="0.85 0.85 0.85 1"/>
+      <site name="imu" pos="{_v(R.IMU_IN_BASE)}" size="0.01"/>
+      <site name="lidar" pos="{_v(R.LIDAR_IN_BASE)}" size="0.03"/>
+      <geom name="lidar_housing" type="cylinder" size="0.05 0.035" pos="{_v(R.LIDAR_IN_BASE - [0, 0, 0.04])}" {_ROBOT_GEOM} rgba="0.2 0.2 0.2 1"/>
+      {"".join(_leg_xml(leg) for leg in R.LEG_NAMES)}
+    </body>"""
+    act = "".join(
+        f'<position name="{j}" joint="{j}" kp="{actuation.kp}" kv="{actuation.kd}" '
+        f'forcelimited="true" forcerange="{-actuation.effort_limit} {actuation.effort_limit}"/>'
+        for j in R.JOINT_NAMES
+    )
+    sens = ('<gyro name="imu_gyro" site="imu"/><accelerometer name="imu_acc" site="imu"/>'
+            '<framequat name="imu_quat" objtype="site" objname="imu"/>')
+    return body, act, sens
+
+
+def _terrain_xml(terrain: Terrain) -> tuple[str, str]:
+    """(asset section, worldbody fragment) for the terrain."""
+    x0, x1, y0, y1 = terrain.extent
+    half = max(abs(x0), abs(x1), abs(y0), abs(y1)) + 20.0
+    world = [f'<geom name="ground" type="plane" size="{half} {half} 0.1" {_TERRAIN_GEOM} material="ground"/>']
+    for k, (cx, cy, cz, hx, hy, hz) in enumerate(terrain.boxes):
+        world.append(f'<geom name="box{k}" type="box" pos="{cx:.6g} {cy:.6g} {cz:.6g}" '
+                     f'size="{hx:.6g} {hy:.6g} {hz:.6g}" {_TERRAIN_GEOM} material="step"/>')
+    assets = []
+    res = terrain.resolution
+    for k, (i0, j0, ni, nj) in enumerate(terrain.hfields):
+        v = terrain.verts[i0 : i0 + ni + 1, j0 : j0 + nj + 1]
+        lo, hi = float(v.min()), float(v.max())
+        cx, cy = terrain.origin[0] + (i0 + ni / 2) * res, terrain.origin[1] + (j0 + nj / 2) * res
+        sx, sy = ni * res / 2, nj * res / 2
+        assets.append(f'<hfield name="hf{k}" nrow="{nj + 1}" ncol="{ni + 1}" '
+                      f'size="{sx:.6g} {sy:.6g} {max(hi - lo, 1e-4):.6g} 0.05"/>')
+        world.append(f'<geom name="hfield{k}" type="hfield" hfield="hf{k}" pos="{cx:.6g} {cy:.6g} {lo:.6g}" '
+                     f'contype="0" conaffinity="1" group="{GROUP_HFIELD}" material="slope"/>')
+        # Ray-only mesh copy on the same triangles.
+        gx = (np.arange(ni + 1) * res - sx)
+        gy = (np.arange(nj + 1) * res - sy)
+        X, Y = np.meshgrid(gx, gy, indexing="ij")
+        verts = np.stack([X, Y, v - lo], -1).reshape(-1, 3)
+        idx = np.arange((ni + 1) * (nj + 1)).reshape(ni + 1, nj + 1)
+        a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+        faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+        assets.append(f'<mesh name="hfmesh{k}" inertia="shell" maxhullvert="4" vertex="{_v(verts.ravel())}" '
+                      f'face="{" ".join(map(str, faces.ravel()))}"/>')
+        world.append(f'<geom name="hfray{k}" type="mesh" mesh="hfmesh{k}" pos="{cx:.6g} {cy:.6g} {lo:.6g}" '
+                     f'contype="0" conaffinity="0" group="{GROUP_RAY_MESH}" material="slope"/>')
+    return "".join(assets), "\n".join(world)
+
+
+def scene_xml(terrain: Terrain, timing: R.Timing, actuation: R.Actuation) -> str:
+    body, act, sens = robot_xml(actuation)
+    assets, world = _terrain_xml(terrain)
+    return f"""<mujoco model="anymal_d_{terrain.name}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{timing.physics_dt}" integrator="implicitfast"/>
+  <size memory="64M"/>
+  <visual><global offwidth="1280" offheight="720"/><quality shadowsize="2048"/></visual>
+  <default><joint armature="0.01" damping="0.0"/><geom solref="0.005 1"/></default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.45 0.5 0.55" rgb2="0.35 0.4 0.45" width="512" height="512"/>
+    <material name="ground" texture="grid" texrepeat="1 1" texuniform="true"/>
+    <material name="step" rgba="0.62 0.58 0.5 1"/>
+    <material name="slope" rgba="0.5 0.6 0.45 1"/>
+    {assets}
+  </asset>
+  <worldbody>
+    <light directional="true" pos="0 0 10" dir="0.3 0.3 -1"/>
+    {world}
+    {body}
+  </worldbody>
+  <actuator>{act}</actuator>
+  <sensor>{sens}</sensor>
+</mujoco>"""
+
+
+def build_model(terrain: Terrain, timing: R.Timing | None = None, actuation: R.Actuation | None = None) -> mujoco.MjModel:
+    """Compile the scene and write the heightfield samples (normalised per field, as MuJoCo stores them)."""
+    timing, actuation = timing or R.Timing(), actuation or R.Actuation()
+    model = mujoco.MjModel.from_xml_string(scene_xml(terrain, timing, actuation))
+    for k, (i0, j0, ni, nj) in enumerate(terrain.hfields):
+        v = terrain.verts[i0 : i0 + ni + 1, j0 : j0 + nj + 1]
+        lo, span = v.min(), model.hfield_size[k, 2]
+        adr, nrow, ncol = model.hfield_adr[k], model.hfield_nrow[k], model.hfield_ncol[k]
+        # hfield data is row-major with rows along +y (row 0 at -y), columns along +x.
+        model.hfield_data[adr : adr + nrow * ncol] = ((v - lo) / span).T.ravel()
+    return model

@@ -1,0 +1,102 @@
+"""Simulated exteroception: a VLP-16-pattern LiDAR and a ground-truth elevation map.
+
+Both are plain functions of (model, data) or of the terrain, so the bridge, the training environment
+and the tests share them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import mujoco
+import numpy as np
+
+from .mjcf import RAY_GEOMGROUP
+from .terrain import Terrain
+
+
+@dataclass(frozen=True)
+class LidarPattern:
+    """Spinning multi-channel LiDAR: ``channels`` rings from ``elevation_min`` to ``elevation_max``."""
+
+    channels: int = 16
+    elevation_min_deg: float = -15.0
+    elevation_max_deg: float = 15.0
+    azimuth_resolution_deg: float = 0.2
+    max_range: float = 100.0
+    min_range: float = 0.3
+
+    @cached_property
+    def elevations(self) -> np.ndarray:
+        return np.deg2rad(np.linspace(self.elevation_min_deg, self.elevation_max_deg, self.channels))
+
+    @cached_property
+    def azimuths(self) -> np.ndarray:
+        n = int(round(360.0 / self.azimuth_resolution_deg))
+        return np.arange(n) * (2 * np.pi / n)
+
+    @cached_property
+    def directions(self) -> np.ndarray:
+        """Unit ray directions in the sensor frame [N, 3], azimuth-major (as a VLP-16 fires)."""
+        az, el = np.meshgrid(self.azimuths, self.elevations, indexing="ij")
+        d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1)
+        return d.reshape(-1, 3)
+
+    @cached_property
+    def rings(self) -> np.ndarray:
+        return np.tile(np.arange(self.channels, dtype=np.uint16), len(self.azimuths))
+
+    @property
+    def num_rays(self) -> int:
+        return self.channels * len(self.azimuths)
+
+
+class LidarCaster:
+    """Casts a pattern from a site with ``mj_multiRay``, seeing terrain only (the robot's group excluded)."""
+
+    def __init__(self, model: mujoco.MjModel, site: str, pattern: LidarPattern):
+        self.model, self.pattern = model, pattern
+        self.site_id = model.site(site).id
+        n = pattern.num_rays
+        self._dist = np.empty(n)
+        self._geom = np.empty(n, dtype=np.int32)
+        self._vec = np.empty((n, 3))
+
+    def scan(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Returns (points in the sensor frame [K, 3] float32, ring index [K]) of the rays that hit."""
+        rot = data.site_xmat[self.site_id].reshape(3, 3)
+        np.matmul(self.pattern.directions, rot.T, out=self._vec)
+        mujoco.mj_multiRay(self.model, data, data.site_xpos[self.site_id], self._vec.reshape(-1), RAY_GEOMGROUP,
+                           1, -1, self._geom, self._dist, None, self.pattern.num_rays, self.pattern.max_range)
+        hit = (self._geom >= 0) & (self._dist >= self.pattern.min_range)
+        pts = self.pattern.directions[hit] * self._dist[hit, None]
+        return pts.astype(np.float32), self.pattern.rings[hit]
+
+
+@dataclass(frozen=True)
+class ElevationMapSpec:
+    """A square robot-centric grid, axis-aligned with the map frame."""
+
+    size: float = 4.0          # [m] edge length
+    resolution: float = 0.04   # [m]
+
+    @property
+    def cells(self) -> int:
+        return int(round(self.size / self.resolution))
+
+    def cell_centres(self, centre_xy: np.ndarray) -> np.ndarray:
+        """World xy of every cell centre [n, n, 2], index (ix, iy)."""
+        n = self.cells
+        off = (np.arange(n) - n / 2 + 0.5) * self.resolution
+        gx, gy = np.meshgrid(centre_xy[0] + off, centre_xy[1] + off, indexing="ij")
+        return np.stack([gx, gy], -1)
+
+
+def elevation_map(terrain: Terrain, spec: ElevationMapSpec, centre_xy: np.ndarray,
+                  noise_std: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Ground-truth heights around ``centre_xy`` [n, n] (float32), plus optional Gaussian noise."""
+    h = terrain.height_at(spec.cell_centres(centre_xy))
+    if noise_std > 0.0:
+        h = h + (rng or np.random.default_rng()).normal(0.0, noise_std, size=h.shape)
+    return h.astype(np.float32)

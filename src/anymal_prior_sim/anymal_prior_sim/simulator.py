@@ -1,0 +1,137 @@
+"""The ROS-free simulation core: ANYmal-D with PD actuation on a generated terrain.
+
+The bridge node is a thin ROS shell around this; tests and benchmarks drive it directly.
+Joint data cross this boundary only in ``robot.JOINT_NAMES`` order, mapped from the model by name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from . import robot as R
+from .mjcf import build_model
+from .sensors import ElevationMapSpec, LidarCaster, LidarPattern, elevation_map
+from .terrain import Terrain, TerrainParams, generate
+
+
+@dataclass
+class SimConfig:
+    """Everything the simulator needs; the bridge fills it from its ROS parameters."""
+
+    terrain: str = "mixed"
+    difficulty: float = 0.5
+    seed: int = 0
+    timing: R.Timing = field(default_factory=R.Timing)
+    actuation: R.Actuation = field(default_factory=R.Actuation)
+    lidar: LidarPattern = field(default_factory=LidarPattern)
+    elevation: ElevationMapSpec = field(default_factory=ElevationMapSpec)
+    elevation_noise_std: float = 0.0
+    terrain_params: TerrainParams = field(default_factory=TerrainParams)
+
+
+@dataclass
+class BaseState:
+    position: np.ndarray      # [m] world
+    quat_wxyz: np.ndarray
+    lin_vel_body: np.ndarray  # [m/s] in the base frame
+    ang_vel_body: np.ndarray  # [rad/s] in the base frame
+
+
+class Simulator:
+    """One MuJoCo world. ``step_control`` advances one policy period (``timing.decimation`` physics steps)."""
+
+    def __init__(self, config: SimConfig | None = None):
+        self.config = config or SimConfig()
+        self.rng = np.random.default_rng(self.config.seed)
+        self.set_terrain(self.config.terrain, self.config.difficulty, self.config.seed)
+
+    # --- world ---------------------------------------------------------------------------
+    def set_terrain(self, name: str, difficulty: float, seed: int) -> None:
+        terrain = generate(name, difficulty, seed, self.config.terrain_params)  # raises before anything changes
+        self.terrain: Terrain = terrain
+        self.model = build_model(terrain, self.config.timing, self.config.actuation)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._qadr = np.array([m.joint(j).qposadr[0] for j in R.JOINT_NAMES])
+        self._vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
+        self._act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
+        self._base = m.body("base").id
+        self._foot_geoms = np.array([m.geom(f"{leg}_FOOT_collision").id for leg in R.LEG_NAMES])
+        self._imu = {k: (m.sensor(f"imu_{k}").adr[0], m.sensor(f"imu_{k}").dim[0]) for k in ("gyro", "acc", "quat")}
+        self.lidar = LidarCaster(m, "lidar", self.config.lidar)
+        self.reset()
+
+    def reset(self, xy: tuple[float, float] | None = None, yaw: float = 0.0) -> None:
+        """Default pose, standing just above the terrain at ``xy`` (default: the spawn point)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        x, y = self.terrain.spawn if xy is None else xy
+        feet = R.foot_positions_base(R.DEFAULT_Q)[:, :2]
+        c, s = np.cos(yaw), np.sin(yaw)
+        feet_world = np.array([x, y]) + feet @ np.array([[c, s], [-s, c]])
+        ground = float(max(self.terrain.height_at(feet_world).max(), self.terrain.height_at(np.array([x, y]))))
+        d.qpos[:3] = (x, y, ground + R.DEFAULT_BASE_HEIGHT)
+        d.qpos[3:7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        d.qpos[self._qadr] = R.DEFAULT_Q
+        d.ctrl[self._act] = R.DEFAULT_Q
+        mujoco.mj_forward(m, d)
+
+    # --- actuation -----------------------------------------------------------------------
+    def set_joint_targets(self, q_target: np.ndarray) -> None:
+        """Position targets [12] in JOINT_NAMES order (already validated by the caller)."""
+        self.data.ctrl[self._act] = q_target
+
+    def step_control(self) -> None:
+        for _ in range(self.config.timing.decimation):
+            mujoco.mj_step(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # --- proprioception ------------------------------------------------------------------
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position [rad], velocity [rad/s], effort [N m]), each [12] in JOINT_NAMES order."""
+        d = self.data
+        return d.qpos[self._qadr].copy(), d.qvel[self._vadr].copy(), d.actuator_force[self._act].copy()
+
+    def base_state(self) -> BaseState:
+        d = self.data
+        quat = d.qpos[3:7].copy()
+        rot = R.quat_wxyz_to_matrix(quat)
+        return BaseState(d.qpos[:3].copy(), quat, rot.T @ d.qvel[:3], d.qvel[3:6].copy())
+
+    def imu(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(orientation wxyz, angular velocity [rad/s], linear acceleration [m/s^2]) at the IMU site."""
+        sd = self.data.sensordata
+        get = lambda k: sd[self._imu[k][0] : self._imu[k][0] + self._imu[k][1]].copy()  # noqa: E731
+        return get("quat"), get("gyro"), get("acc")
+
+    def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(in contact [4] bool, summed normal force [4] N) per foot, LEG_NAMES order."""
+        m, d = self.model, self.data
+        force = np.zeros(4)
+        if d.ncon:
+            geoms = d.contact.geom[: d.ncon]
+            buf = np.zeros(6)
+            for k, g in enumerate(self._foot_geoms):
+                for c in np.flatnonzero((geoms[:, 0] == g) | (geoms[:, 1] == g)):
+                    mujoco.mj_contactForce(m, d, int(c), buf)
+                    force[k] += abs(buf[0])
+        return force > 1e-6, force
+
+    def foot_positions(self) -> np.ndarray:
+        return np.array([self.data.site(f).xpos for f in R.FOOT_NAMES])
+
+    # --- exteroception -------------------------------------------------------------------
+    def lidar_scan(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.lidar.scan(self.data)
+
+    def elevation_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """(map centre xy, heights [n, n]) around the base, with the configured noise."""
+        centre = self.data.qpos[:2].copy()
+        return centre, elevation_map(self.terrain, self.config.elevation, centre,
+                                     self.config.elevation_noise_std, self.rng)
