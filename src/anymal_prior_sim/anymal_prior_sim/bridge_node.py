@@ -10,7 +10,9 @@ Topics (frames per REP-105: odom -> base; stamps are simulation time, also publi
 
 from __future__ import annotations
 
+import array
 import sys
+import threading
 import time
 
 import numpy as np
@@ -94,7 +96,11 @@ class SimBridge(Node):
             elevation=spec, elevation_noise_std=p["elevation_map_noise_std_m"]))
         self.gate = CommandGate(p["command_timeout_s"])
         self.period = 0
-        self._pending = False  # lockstep: a valid command arrived and the world may advance
+        # Callbacks run on the executor's thread, the physics loop on the main thread; this lock
+        # keeps them from interleaving (rclpy's spin_once costs ~0.4 ms: too much to call per period).
+        self.lock = threading.RLock()
+        self._command = threading.Event()  # lockstep: a valid command arrived and the world may advance
+        self._last_log: dict[str, float] = {}
 
         self.pub_clock = self.create_publisher(Clock, "/clock", RELIABLE)
         self.pub_joints = self.create_publisher(JointState, "/joint_states", RELIABLE)
@@ -120,17 +126,27 @@ class SimBridge(Node):
     # --- callbacks: convert and hand over --------------------------------------------------
     def _on_targets(self, msg: JointState) -> None:
         try:
-            acc = self.gate.submit(self.sim.time, msg.name, msg.position, msg.velocity, msg.effort)
+            with self.lock:
+                acc = self.gate.submit(self.sim.time, msg.name, msg.position, msg.velocity, msg.effort)
         except CommandError as e:
-            self.get_logger().error(f"rejected /joint_targets: {e}; keeping the last valid target",
-                                    throttle_duration_sec=1.0)
+            self._log_throttled("error", f"rejected /joint_targets: {e}; keeping the last valid target")
             return
         if acc.clamped:
-            self.get_logger().warning(f"/joint_targets clamped to joint limits: {acc.clamped}",
-                                      throttle_duration_sec=1.0)
-        self._pending = True
+            self._log_throttled("warning", f"/joint_targets clamped to joint limits: {acc.clamped}")
+        self._command.set()
+
+    def _log_throttled(self, level: str, text: str, period: float = 1.0) -> None:
+        """Throttle per distinct message, so that one repeated fault does not hide another."""
+        now = time.monotonic()
+        if now - self._last_log.get(text, -1e9) >= period:
+            self._last_log[text] = now
+            getattr(self.get_logger(), level)(text)
 
     def _on_reset(self, req: ResetRobot.Request, res: ResetRobot.Response) -> ResetRobot.Response:
+        with self.lock:
+            return self._reset(req, res)
+
+    def _reset(self, req: ResetRobot.Request, res: ResetRobot.Response) -> ResetRobot.Response:
         xy = None if req.use_spawn else (req.x, req.y)
         self.sim.reset(xy, req.yaw)
         self.gate.reset()
@@ -139,6 +155,10 @@ class SimBridge(Node):
         return res
 
     def _on_set_terrain(self, req: SetTerrain.Request, res: SetTerrain.Response) -> SetTerrain.Response:
+        with self.lock:
+            return self._set_terrain(req, res)
+
+    def _set_terrain(self, req: SetTerrain.Request, res: SetTerrain.Response) -> SetTerrain.Response:
         try:
             self.sim.set_terrain(req.name, req.difficulty, req.seed)
         except ValueError as e:
@@ -156,6 +176,10 @@ class SimBridge(Node):
     # --- the loop ------------------------------------------------------------------------
     def advance(self) -> None:
         """One control period: apply the gated target, step physics, publish."""
+        with self.lock:
+            self._advance()
+
+    def _advance(self) -> None:
         self.sim.set_joint_targets(self.gate.target(self.sim.time))
         self.sim.step_control()
         self.period += 1
@@ -204,30 +228,34 @@ class SimBridge(Node):
         msg = ElevationMap(resolution=spec.resolution, size_x=spec.cells, size_y=spec.cells)
         msg.header.stamp, msg.header.frame_id = stamp(self.sim.time), self.p["odom_frame"]
         msg.center.x, msg.center.y = float(centre[0]), float(centre[1])
-        msg.heights = h.ravel()  # numpy float32 array: ix-major, as the message documents
+        heights = array.array("f")
+        heights.frombytes(np.ascontiguousarray(h, dtype=np.float32).tobytes())  # ix-major, as documented
+        msg.heights = heights  # array.array skips rosidl's per-element checks (0.8 ms -> 0.05 ms)
         self.pub_map.publish(msg)
 
     def run(self, executor: SingleThreadedExecutor) -> None:
         mode, duration = self.p["mode"], self.p["duration_s"]
-        dt = self.sim.config.timing.control_dt
-        self._publish_state()
+        spinner = threading.Thread(target=executor.spin, name="ros-executor", daemon=True)
+        spinner.start()
+        with self.lock:
+            self._publish_state()
         subs_seen = 0
-        wall0, sim0 = time.monotonic(), self.sim.time
+        self.wall0, self.sim0 = time.monotonic(), self.sim.time
         while rclpy.ok() and (duration <= 0 or self.sim.time < duration - 1e-9):
             if mode == "lockstep":
-                executor.spin_once(timeout_sec=0.05)
+                got = self._command.wait(timeout=0.05)
                 n = self.pub_joints.get_subscription_count()
                 if n > subs_seen:  # a new controller: give it the current state to answer
-                    self._publish_state()
+                    with self.lock:
+                        self._publish_state()
                 subs_seen = n
-                if self._pending:
-                    self._pending = False
+                if got:
+                    self._command.clear()
                     self.advance()
                 continue
-            executor.spin_once(timeout_sec=0.0)
             self.advance()
             if mode == "realtime":
-                lag = (self.sim.time - sim0) - (time.monotonic() - wall0)
+                lag = (self.sim.time - self.sim0) - (time.monotonic() - self.wall0)
                 if lag > 0:
                     time.sleep(lag)  # pacing to the wall clock
 
@@ -253,9 +281,12 @@ def main(args: list[str] | None = None) -> int:
         pass
     finally:
         node.close()
-        node.get_logger().info(f"stopped at sim time {node.sim.time:.3f} s; commands accepted "
-                               f"{node.gate.accepted}, rejected {node.gate.rejected}")
-        executor.shutdown()
+        executor.shutdown(timeout_sec=1.0)
+        wall = time.monotonic() - getattr(node, "wall0", time.monotonic())
+        rtf = (node.sim.time - getattr(node, "sim0", 0.0)) / wall if wall > 0 else float("nan")
+        node.get_logger().info(f"stopped at sim time {node.sim.time:.3f} s after {wall:.3f} s wall "
+                               f"(real-time factor {rtf:.2f}); commands accepted {node.gate.accepted}, "
+                               f"rejected {node.gate.rejected}")
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -88,7 +88,8 @@ def robot_xml(actuation: R.Actuation) -> tuple[str, str, str]:
 def _terrain_xml(terrain: Terrain) -> tuple[str, str]:
     """(asset section, worldbody fragment) for the terrain."""
     x0, x1, y0, y1 = terrain.extent
-    half = max(abs(x0), abs(x1), abs(y0), abs(y1)) + 20.0
+    # Rays hit a plane only within its size: make it reach past the LiDAR range from anywhere on the course.
+    half = max(abs(x0), abs(x1), abs(y0), abs(y1)) + 120.0
     world = [f'<geom name="ground" type="plane" size="{half} {half} 0.1" {_TERRAIN_GEOM} material="ground"/>']
     for k, (cx, cy, cz, hx, hy, hz) in enumerate(terrain.boxes):
         world.append(f'<geom name="box{k}" type="box" pos="{cx:.6g} {cy:.6g} {cz:.6g}" '
@@ -124,7 +125,9 @@ def scene_xml(terrain: Terrain, timing: R.Timing, actuation: R.Actuation) -> str
     assets, world = _terrain_xml(terrain)
     return f"""<mujoco model="anymal_d_{terrain.name}">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{timing.physics_dt}" integrator="implicitfast"/>
+  <!-- noslip: without it the splayed stance creeps outward on soft contacts and the robot sinks
+       from 0.55 m to 0.25 m in 10 s under default targets; +13% step cost (elliptic cones: +115%) -->
+  <option timestep="{timing.physics_dt}" integrator="implicitfast" noslip_iterations="5"/>
   <size memory="64M"/>
   <visual><global offwidth="1280" offheight="720"/><quality shadowsize="2048"/></visual>
   <default><joint armature="0.01" damping="0.0"/><geom solref="0.005 1"/></default>

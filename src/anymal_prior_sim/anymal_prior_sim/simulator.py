@@ -51,6 +51,7 @@ class Simulator:
     # --- world ---------------------------------------------------------------------------
     def set_terrain(self, name: str, difficulty: float, seed: int) -> None:
         terrain = generate(name, difficulty, seed, self.config.terrain_params)  # raises before anything changes
+        now = self.data.time if hasattr(self, "data") else 0.0
         self.terrain: Terrain = terrain
         self.model = build_model(terrain, self.config.timing, self.config.actuation)
         self.data = mujoco.MjData(self.model)
@@ -59,15 +60,24 @@ class Simulator:
         self._vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
         self._act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
         self._base = m.body("base").id
-        self._foot_geoms = np.array([m.geom(f"{leg}_FOOT_collision").id for leg in R.LEG_NAMES])
+        self._geom_to_foot = np.full(m.ngeom, -1, dtype=np.int64)
+        for k, leg in enumerate(R.LEG_NAMES):
+            self._geom_to_foot[m.geom(f"{leg}_FOOT_collision").id] = k
+        self._rot9, self._wrench = np.zeros(9), np.zeros(6)
         self._imu = {k: (m.sensor(f"imu_{k}").adr[0], m.sensor(f"imu_{k}").dim[0]) for k in ("gyro", "acc", "quat")}
-        self.lidar = LidarCaster(m, "lidar", self.config.lidar)
+        self.lidar = LidarCaster(m, "lidar", self.config.lidar, terrain_top=float(max(terrain.cells.max(), terrain.verts.max())))
+        self.data.time = now
         self.reset()
 
     def reset(self, xy: tuple[float, float] | None = None, yaw: float = 0.0) -> None:
-        """Default pose, standing just above the terrain at ``xy`` (default: the spawn point)."""
+        """Default pose, standing just above the terrain at ``xy`` (default: the spawn point).
+
+        Simulation time keeps running: /clock never jumps back for nodes using sim time.
+        """
         m, d = self.model, self.data
+        now = d.time
         mujoco.mj_resetData(m, d)
+        d.time = now
         x, y = self.terrain.spawn if xy is None else xy
         feet = R.foot_positions_base(R.DEFAULT_Q)[:, :2]
         c, s = np.cos(yaw), np.sin(yaw)
@@ -101,8 +111,8 @@ class Simulator:
     def base_state(self) -> BaseState:
         d = self.data
         quat = d.qpos[3:7].copy()
-        rot = R.quat_wxyz_to_matrix(quat)
-        return BaseState(d.qpos[:3].copy(), quat, rot.T @ d.qvel[:3], d.qvel[3:6].copy())
+        mujoco.mju_quat2Mat(self._rot9, quat)  # C call: the numpy version costs ~20 us at 50 Hz
+        return BaseState(d.qpos[:3].copy(), quat, self._rot9.reshape(3, 3).T @ d.qvel[:3], d.qvel[3:6].copy())
 
     def imu(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(orientation wxyz, angular velocity [rad/s], linear acceleration [m/s^2]) at the IMU site."""
@@ -115,12 +125,11 @@ class Simulator:
         m, d = self.model, self.data
         force = np.zeros(4)
         if d.ncon:
-            geoms = d.contact.geom[: d.ncon]
-            buf = np.zeros(6)
-            for k, g in enumerate(self._foot_geoms):
-                for c in np.flatnonzero((geoms[:, 0] == g) | (geoms[:, 1] == g)):
-                    mujoco.mj_contactForce(m, d, int(c), buf)
-                    force[k] += abs(buf[0])
+            foot = self._geom_to_foot[d.contact.geom[: d.ncon]].max(axis=1)  # -1: not a foot contact
+            buf = self._wrench
+            for c in np.flatnonzero(foot >= 0):
+                mujoco.mj_contactForce(m, d, int(c), buf)
+                force[foot[c]] += abs(buf[0])
         return force > 1e-6, force
 
     def foot_positions(self) -> np.ndarray:

@@ -104,6 +104,8 @@ class Terrain:
     def height_at(self, xy: np.ndarray) -> np.ndarray:
         """Terrain height at world points [..., 2] -> [...]; 0 outside the raster (ground plane)."""
         xy = np.asarray(xy, dtype=np.float64)
+        if xy.ndim == 1:
+            return self.height_at(xy[None])[0]
         u = (xy[..., 0] - self.origin[0]) / self.resolution
         v = (xy[..., 1] - self.origin[1]) / self.resolution
         nx, ny = self.shape

@@ -1,0 +1,17 @@
+# Two commands do all set-up on a fresh machine: `make demo` and `make test` (both bootstrap first).
+.PHONY: bootstrap demo test bench clean
+
+bootstrap:
+	@bash scripts/bootstrap.sh
+
+demo: bootstrap
+	@bash scripts/demo.sh
+
+test: bootstrap
+	@bash scripts/run_tests.sh
+
+bench: bootstrap
+	@bash -c 'source scripts/env.sh && python tests/benchmarks/bench_bridge.py'
+
+clean:
+	rm -rf build install log outputs

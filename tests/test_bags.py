@@ -1,0 +1,56 @@
+"""Recording the bridge into rosbag2 bags (mcap and sqlite3) and replaying them."""
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.bag_io import typestore_for
+from ros_helpers import Probe, Process, bridge_args, unique_domain_id
+
+
+@pytest.fixture(scope="module", params=["mcap", "sqlite3"])
+def recorded(request, tmp_path_factory):
+    domain = unique_domain_id()
+    bag = tmp_path_factory.mktemp("bags") / f"run_{request.param}"
+    rec = Process("anymal_prior_sim", "record_bag",
+                  [str(bag), "--until-gone", "--storage", request.param, "--discovery-timeout", "30"], domain)
+    bridge = Process("anymal_prior_sim", "bridge",
+                     bridge_args(mode="realtime", terrain="boxes", duration_s=2.0), domain)
+    assert bridge.wait(60) == 0, bridge.output()
+    assert rec.wait(60) == 0, rec.output()
+    return bag
+
+
+def test_bag_holds_every_topic_and_deserialises(recorded):
+    with Reader(recorded) as reader:
+        by_topic = {c.topic: c for c in reader.connections}
+        assert {"/clock", "/joint_states", "/imu/data", "/odom", "/lidar/points", "/elevation_map",
+                "/foot_contacts"} <= set(by_topic)
+        store = typestore_for([c.msgtype for c in reader.connections])
+        # ~100 joint states in 2 s at 50 Hz; the first few may go by before discovery completes
+        assert 70 <= by_topic["/joint_states"].msgcount <= 101
+        for conn, _, raw in reader.messages(connections=[by_topic["/joint_states"]]):
+            js = store.deserialize_cdr(raw, conn.msgtype)
+            assert list(js.name) == list(R.JOINT_NAMES)
+        for conn, _, raw in reader.messages(connections=[by_topic["/elevation_map"]]):
+            em = store.deserialize_cdr(raw, conn.msgtype)
+            assert em.heights.shape == (em.size_x * em.size_y,) and np.isfinite(em.heights).all()
+        assert "reliable" not in str(by_topic["/lidar/points"].ext.offered_qos_profiles[0].reliability).lower()
+
+
+def test_replay_publishes_what_was_recorded(recorded):
+    with Reader(recorded) as reader:
+        n = next(c.msgcount for c in reader.connections if c.topic == "/joint_states")
+    domain = unique_domain_id()
+    probe = Probe(domain)
+    try:
+        got = probe.collect(JointState, "/joint_states")
+        player = Process("anymal_prior_sim", "play_bag",
+                         [str(recorded), "--topics", "/joint_states", "--rate", "4", "--wait-subscribers", "20"], domain)
+        probe.spin_until(lambda: len(got) >= n, 30.0, f"{n} replayed /joint_states")
+        assert player.wait(30) == 0
+        assert list(got[0].name) == list(R.JOINT_NAMES)
+    finally:
+        probe.close()
