@@ -28,7 +28,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from . import robot as R
 from .commands import CommandError, CommandGate
-from .node_params import ConfigError, declare_validated
+from .node_utils import ConfigError, ThrottledLog, declare_validated
 from .params import Spec
 from .ros_msgs import make_cloud, stamp
 from .sensors import ElevationMapSpec, LidarPattern
@@ -100,7 +100,7 @@ class SimBridge(Node):
         # keeps them from interleaving (rclpy's spin_once costs ~0.4 ms: too much to call per period).
         self.lock = threading.RLock()
         self._command = threading.Event()  # lockstep: a valid command arrived and the world may advance
-        self._last_log: dict[str, float] = {}
+        self._log_throttled = ThrottledLog(self)
 
         self.pub_clock = self.create_publisher(Clock, "/clock", RELIABLE)
         self.pub_joints = self.create_publisher(JointState, "/joint_states", RELIABLE)
@@ -135,12 +135,6 @@ class SimBridge(Node):
             self._log_throttled("warning", f"/joint_targets clamped to joint limits: {acc.clamped}")
         self._command.set()
 
-    def _log_throttled(self, level: str, text: str, period: float = 1.0) -> None:
-        """Throttle per distinct message, so that one repeated fault does not hide another."""
-        now = time.monotonic()
-        if now - self._last_log.get(text, -1e9) >= period:
-            self._last_log[text] = now
-            getattr(self.get_logger(), level)(text)
 
     def _on_reset(self, req: ResetRobot.Request, res: ResetRobot.Response) -> ResetRobot.Response:
         with self.lock:
@@ -235,8 +229,8 @@ class SimBridge(Node):
 
     def run(self, executor: SingleThreadedExecutor) -> None:
         mode, duration = self.p["mode"], self.p["duration_s"]
-        spinner = threading.Thread(target=executor.spin, name="ros-executor", daemon=True)
-        spinner.start()
+        self.spinner = threading.Thread(target=executor.spin, name="ros-executor", daemon=True)
+        self.spinner.start()
         with self.lock:
             self._publish_state()
         subs_seen = 0
@@ -281,7 +275,9 @@ def main(args: list[str] | None = None) -> int:
         pass
     finally:
         node.close()
-        executor.shutdown(timeout_sec=1.0)
+        executor.shutdown(timeout_sec=2.0)
+        if getattr(node, "spinner", None) is not None:
+            node.spinner.join(timeout=5.0)  # a thread left inside rcl_wait aborts the process at exit
         wall = time.monotonic() - getattr(node, "wall0", time.monotonic())
         rtf = (node.sim.time - getattr(node, "sim0", 0.0)) / wall if wall > 0 else float("nan")
         node.get_logger().info(f"stopped at sim time {node.sim.time:.3f} s after {wall:.3f} s wall "

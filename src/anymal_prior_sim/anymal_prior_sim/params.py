@@ -26,9 +26,13 @@ class Spec:
     high: float | None = None
     choices: Sequence[Any] | None = None
     doc: str = ""
+    item: type | None = None     # element type when ``type`` is list (the range then applies to elements)
+    min_len: int = 0
 
     def describe(self) -> str:
         s = self.type.__name__
+        if self.item is not None:
+            s = f"list of >= {self.min_len} {self.item.__name__}"
         if self.choices is not None:
             s += f" in {{{', '.join(map(str, self.choices))}}}"
         elif self.low is not None or self.high is not None:
@@ -36,6 +40,11 @@ class Spec:
         return s
 
     def check(self, key: str, value: Any) -> Any:
+        if self.item is not None:
+            if not isinstance(value, (list, tuple)) or len(value) < self.min_len:
+                raise ConfigError(f"parameter '{key}': expected {self.describe()}, got {value!r}")
+            elem = Spec(self.item, self.low, self.high, self.choices)
+            return [elem.check(f"{key}[{i}]", v) for i, v in enumerate(value)]
         t = self.type
         ok = isinstance(value, t) and not (t in (int, float) and isinstance(value, bool))
         if t is float and isinstance(value, int) and not isinstance(value, bool):

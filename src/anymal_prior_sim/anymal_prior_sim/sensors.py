@@ -122,6 +122,30 @@ class ElevationMapSpec:
         return np.stack([gx, gy], -1)
 
 
+@dataclass
+class GridMap:
+    """A robot-centric 2.5D grid as the ElevationMap message lays it out (the one definition).
+
+    Cell (ix, iy) covers x in [cx + (ix - n/2) r, cx + (ix - n/2 + 1) r), likewise y; NaN = unknown.
+    """
+
+    heights: np.ndarray          # [nx, ny]
+    centre: np.ndarray           # [2] world/odom xy of the grid centre
+    resolution: float
+
+    def index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        nx, ny = self.heights.shape
+        ix = np.floor((xy[..., 0] - self.centre[0]) / self.resolution + nx / 2).astype(np.int64)
+        iy = np.floor((xy[..., 1] - self.centre[1]) / self.resolution + ny / 2).astype(np.int64)
+        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        return np.clip(ix, 0, nx - 1), np.clip(iy, 0, ny - 1), inside
+
+    def height_at(self, xy: np.ndarray) -> np.ndarray:
+        """Nearest-cell height at points [..., 2]; NaN outside the grid or where unknown."""
+        ix, iy, inside = self.index(np.asarray(xy, dtype=np.float64))
+        return np.where(inside, self.heights[ix, iy], np.nan)
+
+
 def elevation_map(terrain: Terrain, spec: ElevationMapSpec, centre_xy: np.ndarray,
                   noise_std: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
     """Ground-truth heights around ``centre_xy`` [n, n] (float32), plus optional Gaussian noise."""

@@ -1,8 +1,10 @@
-"""Declare a node's parameters from its package's YAML defaults and validate them against a schema."""
+"""Shared by our nodes: parameters declared from the package YAML and validated, throttled logging."""
 
 from __future__ import annotations
 
+import array
 import os
+import time
 from typing import Any, Mapping
 
 from ament_index_python.packages import get_package_share_directory
@@ -23,8 +25,23 @@ def declare_validated(node: Node, package: str, filename: str, schema: Mapping[s
     values = {}
     for key, default in defaults.items():
         desc = ParameterDescriptor(description=schema[key].doc or schema[key].describe(), dynamic_typing=True)
-        values[key] = node.declare_parameter(key, default, desc).value
+        value = node.declare_parameter(key, default, desc).value
+        values[key] = list(value) if isinstance(value, array.array) else value
     return validate(values, schema, where=f"node '{node.get_name()}'")
 
 
-__all__ = ["declare_validated", "ConfigError"]
+class ThrottledLog:
+    """Throttle per distinct message, so that one repeated fault does not hide another."""
+
+    def __init__(self, node: Node, period: float = 1.0):
+        self.node, self.period = node, period
+        self._last: dict[str, float] = {}
+
+    def __call__(self, level: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last.get(text, -1e9) >= self.period:
+            self._last[text] = now
+            getattr(self.node.get_logger(), level)(text)
+
+
+__all__ = ["declare_validated", "ConfigError", "ThrottledLog"]

@@ -1,0 +1,67 @@
+"""A LiDAR cloud reduced to the fixed sparse conical pattern the policy sees.
+
+Bins are azimuth x elevation around the LiDAR origin, axes of the base frame; each holds the nearest
+range of the points that fall in it, clipped to ``max_range``; an empty bin reads ``max_range`` (no
+return = nothing near). The default, 36 azimuths x 8 elevations over the VLP-16's +-15 deg, is 288
+values whatever the cloud. Training casts one ray per bin centre (``directions``) and passes the hits
+through the same ``reduce``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SparseCone:
+    num_azimuth: int = 36
+    elevation_min_deg: float = -16.0
+    elevation_max_deg: float = 16.0
+    num_elevation: int = 8
+    max_range: float = 10.0
+    min_range: float = 0.3   # closer returns are the robot itself or noise
+
+    def __post_init__(self) -> None:
+        if self.num_azimuth < 1 or self.num_elevation < 1 or self.elevation_max_deg <= self.elevation_min_deg:
+            raise ValueError("sparse cone: need >= 1 bin per axis and elevation_max_deg > elevation_min_deg")
+        if not 0 <= self.min_range < self.max_range:
+            raise ValueError("sparse cone: need 0 <= min_range < max_range")
+
+    @cached_property
+    def azimuth_edges(self) -> np.ndarray:
+        return np.linspace(-np.pi, np.pi, self.num_azimuth + 1)
+
+    @cached_property
+    def elevation_edges(self) -> np.ndarray:
+        return np.deg2rad(np.linspace(self.elevation_min_deg, self.elevation_max_deg, self.num_elevation + 1))
+
+    @property
+    def size(self) -> int:
+        return self.num_azimuth * self.num_elevation
+
+    @cached_property
+    def directions(self) -> np.ndarray:
+        """Unit vectors of the bin centres [size, 3], index ia * num_elevation + ie."""
+        az = (self.azimuth_edges[:-1] + self.azimuth_edges[1:]) / 2
+        el = (self.elevation_edges[:-1] + self.elevation_edges[1:]) / 2
+        a, e = np.meshgrid(az, el, indexing="ij")
+        return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
+
+    def reduce(self, points: np.ndarray) -> np.ndarray:
+        """Points [K, 3] relative to the LiDAR origin (base axes) -> ranges [size] (float32)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        r = np.linalg.norm(p, axis=1)
+        keep = r >= self.min_range
+        p, r = p[keep], r[keep]
+        out = np.full(self.size, self.max_range)
+        if len(r):
+            az = np.arctan2(p[:, 1], p[:, 0])
+            el = np.arcsin(np.clip(p[:, 2] / r, -1.0, 1.0))
+            ia = np.clip(np.floor((az + np.pi) / (2 * np.pi) * self.num_azimuth).astype(np.int64), 0, self.num_azimuth - 1)
+            ie = np.floor((el - self.elevation_edges[0]) / (self.elevation_edges[1] - self.elevation_edges[0])).astype(np.int64)
+            ok = (ie >= 0) & (ie < self.num_elevation)
+            np.minimum.at(out, ia[ok] * self.num_elevation + ie[ok], np.minimum(r[ok], self.max_range))
+        return out.astype(np.float32)
