@@ -16,7 +16,6 @@ import sys
 import time
 
 import mujoco
-import numpy as np
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.sensors import LidarPattern

@@ -2,7 +2,9 @@
 
 Event-driven on /joint_states (so a lock-step simulation stays deterministic): each state gives
 one /perception/foot_scan, stamped with that state's time, and one /perception/sparse_lidar,
-stamped with the cloud's time. Faulty inputs give a throttled warning and an output with
+stamped with the cloud's time. A joint state waits for the odometry of its own time (topics may
+arrive in either order) and is combined with the odometry nearest to it; if that never comes, the
+next joint state releases it with the nearest one there is (and the age check decides). Faulty inputs give a throttled warning and an output with
 ``valid: false`` and the reason in ``status``; never a crash, never a NaN.
 
   sub /joint_states (sensor_msgs/JointState), /odom (nav_msgs/Odometry),
@@ -15,12 +17,14 @@ stamped with the cloud's time. Faulty inputs give a throttled warning and an out
 from __future__ import annotations
 
 import sys
+from collections import deque
 
 import numpy as np
 import rclpy
 from anymal_prior_msgs.msg import ElevationMap, FootHeightScan, SparseLidarScan
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
@@ -78,7 +82,8 @@ class Perception(Node):
         except ValueError as e:
             raise ConfigError(str(e)) from None
         self.warn = ThrottledLog(self)
-        self.odom: Odometry | None = None
+        self.odoms: deque[Odometry] = deque(maxlen=20)
+        self.pending: JointState | None = None
         self.map: tuple[float, GridMap, object] | None = None  # (stamp [s], grid, stamp message)
         self.sparse: tuple[float, np.ndarray, str] | None = None  # (cloud stamp, ranges, problem or "")
         self.count = 0
@@ -99,7 +104,17 @@ class Perception(Node):
             self.warn("warning", f"ignoring /odom in frame '{msg.header.frame_id}' -> '{msg.child_frame_id}', "
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
             return
-        self.odom = msg
+        self.odoms.append(msg)
+        self._try_pending()
+
+    def _nearest_odom(self, t: float) -> Odometry | None:
+        return min(self.odoms, key=lambda o: abs(to_seconds(o.header.stamp) - t), default=None)
+
+    def _try_pending(self) -> None:
+        js = self.pending
+        if js is not None and self.odoms and to_seconds(self.odoms[-1].header.stamp) >= to_seconds(js.header.stamp) - 1e-9:
+            self.pending = None
+            self._process(js)
 
     def _on_map(self, msg: ElevationMap) -> None:
         if self.builder is not None:
@@ -143,10 +158,11 @@ class Perception(Node):
             return
         self.sparse = (t, self.cone.reduce(pts), "")
         if self.builder is not None:
-            if self.odom is None or abs(to_seconds(self.odom.header.stamp) - t) > self.p["max_age_s"]:
+            od = self._nearest_odom(t)
+            if od is None or abs(to_seconds(od.header.stamp) - t) > self.p["max_age_s"]:
                 self.warn("warning", "not mapping a cloud without odometry within max_age_s of it")
                 return
-            pos, quat = pose_of(self.odom)
+            pos, quat = pose_of(od)
             rot = R.quat_wxyz_to_matrix(quat)
             self.builder.update(pos + (pts + R.LIDAR_IN_BASE) @ rot.T, pos, t)
             self.map = (t, self.builder.grid(), msg.header.stamp)
@@ -156,8 +172,15 @@ class Perception(Node):
         self.count += 1
         if (self.count - 1) % self.p["publish_every"]:
             return
-        t = to_seconds(msg.header.stamp)
-        self.pub_scan.publish(self._foot_scan(msg, t))
+        if self.pending is not None:  # its odometry never came: go with the nearest there is
+            js, self.pending = self.pending, None
+            self._process(js)
+        self.pending = msg
+        self._try_pending()
+
+    def _process(self, js: JointState) -> None:
+        t = to_seconds(js.header.stamp)
+        self.pub_scan.publish(self._foot_scan(js, t))
         self.pub_sparse.publish(self._sparse_msg(t))
 
     # --- outputs ----------------------------------------------------------------------------
@@ -172,7 +195,8 @@ class Perception(Node):
         except ValueError as e:
             problem = f"joint states unusable: {e}"
         max_age = self.p["max_age_s"]
-        if not problem and (self.odom is None or abs(t - to_seconds(self.odom.header.stamp)) > max_age):
+        od = self._nearest_odom(t)
+        if not problem and (od is None or abs(t - to_seconds(od.header.stamp)) > max_age):
             problem = "no odometry within max_age_s of the joint state"
         if not problem and (self.map is None or abs(t - self.map[0]) > max_age):
             problem = "no elevation map within max_age_s of the joint state"
@@ -182,7 +206,7 @@ class Perception(Node):
             out.foot_positions = [Point() for _ in R.FOOT_NAMES]
             out.valid, out.status = False, problem
             return out
-        pos, quat = pose_of(self.odom)
+        pos, quat = pose_of(od)
         out.map_stamp = self.map[2]
         feet = R.foot_positions_world(pos, quat, q)
         rel, unknown = foot_scan(self.map[1].height_at, self.pattern, feet, yaw_from_quat_wxyz(quat))
@@ -232,7 +256,7 @@ def main(args: list[str] | None = None) -> int:
         return 2
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()

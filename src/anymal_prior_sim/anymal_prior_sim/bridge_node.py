@@ -20,7 +20,7 @@ import rclpy
 from anymal_prior_msgs.msg import ElevationMap, FootContacts
 from anymal_prior_msgs.srv import ResetRobot, SetTerrain
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -271,7 +271,7 @@ def main(args: list[str] | None = None) -> int:
     executor.add_node(node)
     try:
         node.run(executor)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.close()
