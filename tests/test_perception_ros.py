@@ -40,6 +40,8 @@ def running():
         drv.step(60)
         probe.spin_until(lambda: scans and to_seconds(scans[-1].header.stamp) >= drv.last_time() - 1e-9, 10.0,
                          "the foot scan of the last state")
+        probe.spin_until(lambda: to_seconds(drv.odom[-1].header.stamp) >= drv.last_time() - 1e-9, 10.0,
+                         "the odometry of the last state")
         yield drv, scans, sparse
     finally:
         probe.close()
