@@ -21,6 +21,12 @@ from .terrain import Terrain
 GROUP_TERRAIN, GROUP_ROBOT, GROUP_HFIELD, GROUP_RAY_MESH = 0, 1, 2, 3
 RAY_GEOMGROUP = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
 
+# Touch sensors (normal force of contacts inside a site slightly larger than the geom): feet for
+# contact forces, thighs/shanks for the collision penalties, the base for terminations. Site group 5.
+TOUCH_SENSORS: tuple[str, ...] = (
+    tuple(f"{leg}_FOOT_touch" for leg in R.LEG_NAMES) + tuple(f"{leg}_THIGH_touch" for leg in R.LEG_NAMES)
+    + tuple(f"{leg}_SHANK_touch" for leg in R.LEG_NAMES) + ("base_touch",))
+
 _ROBOT_GEOM = f'contype="1" conaffinity="0" group="{GROUP_ROBOT}"'
 _TERRAIN_GEOM = f'contype="0" conaffinity="1" group="{GROUP_TERRAIN}"'
 
@@ -49,10 +55,13 @@ def _leg_xml(leg: str) -> str:
           <inertial pos="{_v(kfe / 2)}" mass="{R.THIGH_MASS}" diaginertia="{_rod_inertia(R.THIGH_MASS, np.linalg.norm(kfe), 0.05)}"/>
           <joint name="{leg}_HFE" axis="0 1 0"/>
           <geom name="{leg}_THIGH_collision" type="capsule" size="0.045" fromto="0 {0.06 * sy:.4g} -0.03 {_v(kfe * [1, 1, 0.8])}" {_ROBOT_GEOM} rgba="0.15 0.15 0.15 1"/>
+          <site name="{leg}_THIGH_touch" type="capsule" size="0.055" fromto="0 {0.06 * sy:.4g} -0.03 {_v(kfe * [1, 1, 0.8])}" group="5"/>
           <body name="{leg}_SHANK" pos="{_v(kfe)}">
             <inertial pos="{_v(foot / 2)}" mass="{R.SHANK_MASS}" diaginertia="{_rod_inertia(R.SHANK_MASS, np.linalg.norm(foot), 0.03)}"/>
             <joint name="{leg}_KFE" axis="0 1 0"/>
             <geom name="{leg}_SHANK_collision" type="capsule" size="0.03" fromto="{_v(foot * [0.1, 1, 0.05])} {_v(foot_sphere + [0, 0, 0.06])}" {_ROBOT_GEOM} rgba="0.8 0.3 0.1 1"/>
+            <site name="{leg}_SHANK_touch" type="capsule" size="0.04" fromto="{_v(foot * [0.1, 1, 0.05])} {_v(foot_sphere + [0, 0, 0.06])}" group="5"/>
+            <site name="{leg}_FOOT_touch" type="sphere" size="{R.FOOT_RADIUS + 0.01}" pos="{_v(foot_sphere)}" group="5"/>
             <geom name="{leg}_FOOT_collision" type="sphere" size="{R.FOOT_RADIUS}" pos="{_v(foot_sphere)}" {_ROBOT_GEOM} friction="1.0 0.005 0.0001" rgba="0.1 0.1 0.1 1"/>
             <site name="{leg}_FOOT" pos="{_v(foot)}" size="0.01"/>
           </body>
@@ -70,6 +79,7 @@ def robot_xml(actuation: R.Actuation) -> tuple[str, str, str]:
       <freejoint name="base"/>
       <inertial pos="0 0 {R.BASE_BOX_OFFSET_Z}" mass="{R.BASE_MASS:.4f}" diaginertia="{_v(ib)}"/>
       <geom name="base_collision" type="box" size="{_v(bx)}" pos="0 0 {R.BASE_BOX_OFFSET_Z}" {_ROBOT_GEOM} rgba="0.85 0.85 0.85 1"/>
+      <site name="base_touch" type="box" size="{_v(bx + 0.01)}" pos="0 0 {R.BASE_BOX_OFFSET_Z}" group="5"/>
       <site name="imu" pos="{_v(R.IMU_IN_BASE)}" size="0.01"/>
       <site name="lidar" pos="{_v(R.LIDAR_IN_BASE)}" size="0.03"/>
       <geom name="lidar_housing" type="cylinder" size="0.05 0.035" pos="{_v(R.LIDAR_IN_BASE - [0, 0, 0.04])}" {_ROBOT_GEOM} rgba="0.2 0.2 0.2 1"/>
@@ -81,7 +91,8 @@ def robot_xml(actuation: R.Actuation) -> tuple[str, str, str]:
         for j in R.JOINT_NAMES
     )
     sens = ('<gyro name="imu_gyro" site="imu"/><accelerometer name="imu_acc" site="imu"/>'
-            '<framequat name="imu_quat" objtype="site" objname="imu"/>')
+            '<framequat name="imu_quat" objtype="site" objname="imu"/>'
+            + "".join(f'<touch name="{n}" site="{n}"/>' for n in TOUCH_SENSORS))
     return body, act, sens
 
 

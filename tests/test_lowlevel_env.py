@@ -1,0 +1,145 @@
+"""The low-level training environment: stepping, resets, reward signs and scales, layout, PPO."""
+
+import numpy as np
+import pytest
+import torch
+
+from anymal_prior_sim import robot as R
+from anymal_prior_training import config as cfgmod
+from anymal_prior_training.envs import rewards as RW
+from anymal_prior_training.envs.lowlevel_env import LowLevelEnv
+from anymal_prior_training.envs.motion_library import MotionLibrary
+from anymal_prior_training.fld.data import normalisation, resolve_channels
+from anymal_prior_training.fld.model import FLD
+from anymal_prior_training.lowlevel import load_config, runner_config
+from anymal_prior_training.motion import gaits
+
+
+@pytest.fixture(scope="module")
+def library():
+    clips = [gaits.generate(g, 1.0, seconds=2.0) for g in ("walk", "trot")]
+    ch = resolve_channels("paper")
+    mean, std = normalisation(clips, ch)
+    torch.manual_seed(0)
+    return MotionLibrary(clips, FLD(21, 31, 4, 8).eval(), {"channels": ch, "mean": mean, "std": std})
+
+
+@pytest.fixture()
+def env(library):
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel.yaml", num_envs=8)
+    return LowLevelEnv(cfg, library, seed=1)
+
+
+def _state(n=3, **over) -> RW.StepData:
+    z3, z12 = np.zeros((n, 3)), np.zeros((n, 12))
+    ref = {"lin_vel": z3.copy(), "ang_vel": z3.copy(), "gravity": np.tile([0, 0, -1.0], (n, 1)), "joint_pos": z12.copy()}
+    s = dict(lin_vel=z3.copy(), ang_vel=z3.copy(), gravity=np.tile([0, 0, -1.0], (n, 1)), joint_pos=z12.copy(),
+             joint_acc=z12.copy(), torque=z12.copy(), action=z12.copy(), last_action=z12.copy(),
+             foot_vel=np.zeros((n, 4, 3)), last_foot_vel=np.zeros((n, 4, 3)), foot_force=np.zeros((n, 4)),
+             thigh_contact=np.zeros((n, 4), bool), shank_contact=np.zeros((n, 4), bool), ref=ref, effort_limit=80.0)
+    s.update(over)
+    return RW.StepData(**s)
+
+
+def test_tracking_terms_peak_at_the_reference_and_fall_off():
+    s = _state()
+    for name, w in (("lin_vel_tracking", 2.0), ("ang_vel_tracking", 0.8), ("joint_pos_tracking", 1.4), ("gravity_tracking", 0.8)):
+        assert np.allclose(RW.TERMS[name](s), 1.0)
+    s = _state(lin_vel=np.array([[1.0, 0, 0]] * 3))
+    assert RW.lin_vel_tracking(s)[0] == pytest.approx(np.exp(-1.0))
+    s = _state(joint_pos=np.full((3, 12), 0.1))
+    assert RW.joint_pos_tracking(s, 2.0)[0] == pytest.approx(np.exp(-2 * 12 * 0.01))
+    s = _state(ang_vel=np.array([[0, 0, 2.0]] * 3))
+    assert RW.ang_vel_tracking(s, 0.8)[0] == pytest.approx(np.exp(-0.8 * 4))
+
+
+def test_penalties_count_what_the_table_says():
+    tau = np.zeros((3, 12))
+    tau[0, 0] = 90.0
+    s = _state(torque=tau)
+    assert RW.torque_limits(s)[0] == pytest.approx(10.0) and RW.torque_limits(s)[1] == 0.0
+    assert RW.torques(s)[0] == pytest.approx(8100.0)
+    thigh = np.zeros((3, 4), bool)
+    thigh[0, :2] = True
+    shank = np.zeros((3, 4), bool)
+    shank[0, 3] = True
+    assert RW.collision(_state(thigh_contact=thigh, shank_contact=shank))[0] == 3
+    f = np.full((3, 4), 120.0)
+    assert RW.contact_forces(_state(foot_force=f))[0] == pytest.approx(4 * 120.0**2)
+    assert RW.contact_forces(_state(foot_force=f), threshold=100.0)[0] == pytest.approx(4 * 20.0**2)
+    a = np.zeros((3, 12))
+    a[0] = 0.5
+    assert RW.action_rate(_state(action=a))[0] == pytest.approx(12 * 0.25)
+    fv = np.zeros((3, 4, 3))
+    fv[0, 0, 2] = 2.0
+    assert RW.feet_acc(_state(foot_vel=fv))[0] == pytest.approx(4.0)
+
+
+def test_reward_table_applies_weights_and_dt_and_logs_terms():
+    table = RW.RewardTable({"torques": {"weight": -2e-5}, "lin_vel_tracking": {"weight": 2.0}}, dt=0.02, num_envs=3)
+    tau = np.full((3, 12), 10.0)
+    r = table.compute(_state(torque=tau))
+    assert r[0] == pytest.approx((2.0 * 1.0 - 2e-5 * 1200.0) * 0.02)
+    logs = table.pop_episode_sums(np.array([0]), np.array([0.02]))
+    assert logs["Episode_Reward/torques"] == pytest.approx(-2e-5 * 1200.0)
+    with pytest.raises(ValueError, match="unknown term"):
+        RW.RewardTable({"speed": {"weight": 1.0}}, 0.02, 1)
+    with pytest.raises(ValueError, match="rewards.torques: expected a mapping with 'weight'"):
+        RW.RewardTable({"torques": -1.0}, 0.02, 1)
+
+
+def test_paper_weights_are_the_default_config():
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel.yaml")
+    w = {k: v["weight"] for k, v in cfg["rewards"].items()}
+    assert w == {"lin_vel_tracking": 2.0, "ang_vel_tracking": 0.8, "joint_pos_tracking": 1.4, "gravity_tracking": 0.8,
+                 "action_rate": -0.005, "collision": -1.0, "torque_limits": -0.2, "torques": -2e-5,
+                 "joint_acc": -7e-5, "feet_acc": -1e-4, "contact_forces": -0.005}
+    p = cfg["ppo"]
+    assert (p["hidden_dims"], p["num_steps_per_env"], p["entropy_coef"], p["lam"], p["gamma"], p["desired_kl"],
+            p["clip_param"], p["schedule"]) == ([512, 256, 128], 48, 0.002, 0.95, 0.99, 0.01, 0.2, "adaptive")
+
+
+def test_reset_starts_on_the_reference_and_observations_follow_the_layout(env):
+    obs = env.get_observations()
+    assert obs["policy"].shape == (8, env.policy_layout.size) and obs["critic"].shape == (8, env.critic_layout.size)
+    sl = env.policy_layout.slices()
+    ref = env.lib.reference(env.clip, env.frame)
+    np.testing.assert_allclose(obs["policy"][:, sl["joint_pos"]].numpy(), ref["joint_pos"] - R.DEFAULT_Q, atol=1e-5)
+    np.testing.assert_allclose(obs["policy"][:, sl["latent"]].numpy(), env.lib.latent_obs(env.clip, env.frame), atol=1e-5)
+    g = obs["policy"][:, sl["projected_gravity"]].numpy()
+    np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-5)
+
+
+def test_steps_auto_resets_and_reports_time_outs(env):
+    env.max_episode_length = 5
+    seen_timeout = False
+    for _ in range(12):
+        obs, rew, done, extras = env.step(torch.zeros(8, 12))
+        assert rew.shape == (8,) and done.dtype == torch.bool and torch.isfinite(rew).all()
+        seen_timeout |= bool(extras["time_outs"].any())
+        assert (env.episode_length_buf <= 5).all()
+    assert seen_timeout
+
+
+def test_falling_robot_terminates(env):
+    # throw every robot on its back
+    qpos, qvel = env.backend.qpos.copy(), env.backend.qvel.copy()
+    qpos[:, 2], qpos[:, 3:7] = 0.3, [0.0, 1.0, 0.0, 0.0]
+    env.backend.set_state(np.arange(8), qpos, qvel)
+    _, _, done, extras = env.step(torch.zeros(8, 12))
+    assert done.all() and extras["log"]["Episode/fall_rate"] == 1.0 and not extras["time_outs"].any()
+
+
+def test_a_few_ppo_iterations_run(env, tmp_path):
+    from rsl_rl.runners import OnPolicyRunner
+
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=8)
+    cfg["ppo"]["num_steps_per_env"] = 8
+    rc = runner_config(cfg)
+    runner = OnPolicyRunner(env, rc, log_dir=str(tmp_path), device="cpu")
+    runner.learn(2)
+    assert (tmp_path / "model_1.pt").exists()
+    policy = runner.get_inference_policy()
+    with torch.no_grad():
+        a = policy(env.get_observations())
+    assert a.shape == (8, 12) and torch.isfinite(a).all()

@@ -1,0 +1,1 @@
+"""Batched MuJoCo training environments (rsl-rl-lib VecEnv), one physics backend behind them."""

@@ -1,0 +1,88 @@
+"""The stepping interface every RL stage uses, and its CPU implementation on ``mujoco.batch``.
+
+Rewards and observations only see the arrays this returns, so a GPU backend (MuJoCo Warp) can
+replace ``MujocoBatchBackend`` without touching them.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.mjcf import TOUCH_SENSORS
+
+
+class PhysicsBackend(Protocol):
+    num_envs: int
+
+    def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None: ...
+    def step(self, ctrl: np.ndarray, substeps: int) -> None: ...
+    def read(self) -> dict[str, np.ndarray]: ...
+    def set_friction(self, ids: np.ndarray, friction: np.ndarray) -> None: ...
+    def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None: ...
+
+
+class MujocoBatchBackend:
+    """``nsim`` copies of one model stepped in C threads; state read through live bound arrays."""
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nthread: int = 2):
+        self.model, self.num_envs = model, num_envs
+        self.batch = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
+        self.qpos, self.qvel, self.ctrl = (self.batch.bind(k) for k in ("qpos", "qvel", "ctrl"))
+        m = model
+        self.qadr = np.array([m.joint(j).qposadr[0] for j in R.JOINT_NAMES])
+        self.vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
+        self.act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
+        self.foot_sites = np.array([m.site(f).id for f in R.FOOT_NAMES])
+        self.touch = {n: m.sensor(n).adr[0] for n in TOUCH_SENSORS}
+        self.foot_geoms = np.array([m.geom(f"{leg}_FOOT_collision").id for leg in R.LEG_NAMES])
+        self.base_body = m.body("base").id
+        self._friction = self._mass = None
+
+    def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        self.qpos[ids] = qpos
+        self.qvel[ids] = qvel
+        self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL)
+
+    def step(self, ctrl: np.ndarray, substeps: int) -> None:
+        self.ctrl[:, self.act] = ctrl
+        self.batch.step(nstep=substeps, stage=mujoco.mjtStage.mjSTAGE_VEL)
+
+    def read(self) -> dict[str, np.ndarray]:
+        sd = self.batch.bind("sensordata")
+        touch = lambda prefix: sd[:, [self.touch[f"{leg}_{prefix}_touch"] for leg in R.LEG_NAMES]]  # noqa: E731
+        return {
+            "qpos": self.qpos.copy(), "qvel": self.qvel.copy(),
+            "joint_pos": self.qpos[:, self.qadr], "joint_vel": self.qvel[:, self.vadr],
+            "torque": self.batch.bind("actuator_force")[:, self.act].copy(),
+            "foot_pos": self.batch.bind("site_xpos")[:, self.foot_sites].copy(),
+            "foot_force": touch("FOOT"), "thigh_contact": touch("THIGH") > 0, "shank_contact": touch("SHANK") > 0,
+            "base_contact": sd[:, self.touch["base_touch"]] > 0,
+        }
+
+    def set_friction(self, ids: np.ndarray, friction: np.ndarray) -> None:
+        if self._friction is None:
+            self._friction = self.batch.expand("geom_friction")
+        self._friction[np.ix_(ids, self.foot_geoms, [0])] = friction[:, None, None]
+
+    def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None:
+        if self._mass is None:
+            self._mass = self.batch.expand("body_mass")
+        self._mass[ids, self.base_body] = R.BASE_MASS + mass
+        self.batch.set_const()
+
+
+def raw_steps_per_s(model: mujoco.MjModel, num_envs: int, nthread: int, steps: int = 200) -> float:
+    """Physics alone on the same worlds (for the benchmark): steps of all envs per second."""
+    import time
+
+    b = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
+    b.bind("ctrl")[:] = R.DEFAULT_Q
+    t0 = time.perf_counter()
+    for _ in range(steps // 4):
+        b.step(nstep=4)
+    return num_envs * (steps // 4) * 4 / (time.perf_counter() - t0)

@@ -1,0 +1,74 @@
+"""Reference motions for imitation: clips as looping arrays plus their FLD latents, per frame.
+
+The encoder is deterministic and its input is the ground-truth reference window (the paper bypasses
+the decoder and uses ground-truth targets), so the latent parameters of every (clip, frame) are
+computed once here, from the clip tiled around itself, instead of in the step loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..fld.data import all_windows
+from ..fld.latent import LatentParams
+from ..fld.model import FLD
+from ..motion.clip import MotionClip
+
+
+class MotionLibrary:
+    def __init__(self, clips: list[MotionClip], fld: FLD, fld_ckpt: dict):
+        self.clips = clips
+        self.names = [c.name for c in clips]
+        self.gaits = [c.gait for c in clips]
+        channels, mean, std = tuple(fld_ckpt["channels"]), fld_ckpt["mean"], fld_ckpt["std"]
+        h = fld.h
+        # clips loop: frame P equals frame 0 (up to the forward displacement of the base)
+        self.period = np.array([c.num_frames - 1 for c in clips])
+        self.joint_pos = [c.joint_pos[:-1] for c in clips]
+        self.joint_vel = [c.joint_vel[:-1] for c in clips]
+        self.lin_vel = [c.base_lin_vel[:-1] for c in clips]
+        self.ang_vel = [c.base_ang_vel[:-1] for c in clips]
+        self.gravity = [c.gravity[:-1] for c in clips]
+        self.height = [c.base_pos[:-1, 2] for c in clips]
+        self.quat = [c.base_quat[:-1] for c in clips]
+        self.latent = []
+        with torch.no_grad():
+            for c, p in zip(clips, self.period):
+                looped = _loop(c, 3)
+                phase, f, a, b = fld.encode(all_windows(looped, channels, mean, std, h))
+                # window starting at s is centred on frame s + h//2: take the middle copy's frames
+                start = p - h // 2
+                sl = slice(start, start + p)
+                self.latent.append(np.stack([phase[sl].numpy() % 1.0, f[sl].numpy(), a[sl].numpy(), b[sl].numpy()], -1))
+        allp = np.concatenate(self.latent)  # [*, C, 4]
+        self.fab_mean = allp[..., 1:].mean(0).T  # [3, C]
+        self.fab_std = allp[..., 1:].std(0).T + 1e-6
+        self.channels = allp.shape[1]
+        # stacked for vectorised lookup
+        self._offset = np.concatenate([[0], np.cumsum(self.period)[:-1]])
+        cat = lambda xs: np.concatenate(xs)  # noqa: E731
+        self._jp, self._jv, self._lv, self._av = cat(self.joint_pos), cat(self.joint_vel), cat(self.lin_vel), cat(self.ang_vel)
+        self._g, self._h, self._q, self._lat = cat(self.gravity), cat(self.height), cat(self.quat), cat(self.latent)
+
+    def __len__(self) -> int:
+        return len(self.clips)
+
+    def index(self, clip: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        return self._offset[clip] + frame % self.period[clip]
+
+    def reference(self, clip: np.ndarray, frame: np.ndarray) -> dict[str, np.ndarray]:
+        i = self.index(clip, frame)
+        return {"joint_pos": self._jp[i], "joint_vel": self._jv[i], "lin_vel": self._lv[i], "ang_vel": self._av[i],
+                "gravity": self._g[i], "height": self._h[i], "quat": self._q[i]}
+
+    def latent_obs(self, clip: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        p = self._lat[self.index(clip, frame)]
+        return LatentParams(p[..., 0], p[..., 1], p[..., 2], p[..., 3]).observation(self.fab_mean, self.fab_std)
+
+
+def _loop(c: MotionClip, copies: int) -> MotionClip:
+    """The clip's state channels repeated (velocities, gravity and joints are periodic)."""
+    rep = lambda a: np.concatenate([a[:-1]] * copies + [a[-1:]])  # noqa: E731
+    return MotionClip(c.name, c.gait, c.source, c.synthetic, rep(c.base_pos), rep(c.base_quat), rep(c.joint_pos),
+                      rep(c.joint_vel), rep(c.base_lin_vel), rep(c.base_ang_vel), rep(c.gravity), rep(c.foot_pos))

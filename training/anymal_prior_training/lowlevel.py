@@ -1,0 +1,170 @@
+"""Train, resume and export the low-level imitation policy (PPO from rsl-rl-lib).
+
+  python -m anymal_prior_training.lowlevel train --out runs/lowlevel/a [--iterations 500] [--resume CKPT]
+  python -m anymal_prior_training.lowlevel export --checkpoint runs/lowlevel/a/model_500.pt --out training/artifacts/lowlevel
+
+Clips: the built-in SYNTHETIC gait library unless --data names a folder of clips; FLD: the shipped
+model in training/artifacts/fld_synthetic_h31 unless --fld names another run. rsl-rl prints each
+iteration with its ETA; TensorBoard logs, checkpoints every ``save_interval`` iterations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import platform
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import torch
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.params import ConfigError, Spec, validate
+
+from . import config as cfgmod
+from .envs.lowlevel_env import LowLevelEnv
+from .envs.motion_library import MotionLibrary
+from .fld.train import load_clips, load_model
+
+ARTIFACTS = pathlib.Path(__file__).resolve().parents[1] / "artifacts"
+DEFAULT_FLD = ARTIFACTS / "fld_synthetic_h31"
+MANIFEST_FORMAT = "anymal_prior.lowlevel_policy/1"
+
+ENV_SCHEMA = {
+    "num_envs": Spec(int, 1, 65536), "nthread": Spec(int, 0, 256), "episode_length_s": Spec(float, 0.1, 3600.0),
+    "physics_dt": Spec(float, 1e-4, 0.05), "decimation": Spec(int, 1, 100), "action_scale": Spec(float, 0.0, 10.0),
+    "clip_actions": Spec(float, 0.0, 1e6), "kp": Spec(float, 0.0, 1000.0), "kd": Spec(float, 0.0, 100.0),
+    "effort_limit": Spec(float, 0.0, 1000.0), "friction_range": Spec(list, 0.0, 10.0, item=float, min_len=2),
+    "payload_range": Spec(list, -50.0, 50.0, item=float, min_len=2), "push_interval_s": Spec(float, 0.0, 3600.0),
+    "push_max_vel": Spec(float, 0.0, 10.0), "min_base_height": Spec(float, 0.0, 2.0), "max_tilt": Spec(float, 0.0, 1.0),
+    "reset_yaw_range": Spec(float, 0.0, 3.1416),
+}
+PPO_SCHEMA = {
+    "hidden_dims": Spec(list, 1, 4096, item=int, min_len=1), "num_steps_per_env": Spec(int, 1, 10000),
+    "entropy_coef": Spec(float, 0.0, 1.0), "learning_rate": Spec(float, 1e-7, 1.0),
+    "schedule": Spec(str, choices=("adaptive", "fixed")), "lam": Spec(float, 0.0, 1.0), "gamma": Spec(float, 0.0, 1.0),
+    "desired_kl": Spec(float, 0.0, 1.0), "clip_param": Spec(float, 0.0, 1.0), "num_learning_epochs": Spec(int, 1, 100),
+    "num_mini_batches": Spec(int, 1, 10000), "init_noise_std": Spec(float, 0.0, 10.0), "save_interval": Spec(int, 1, 100000),
+}
+
+
+def load_config(path: str | pathlib.Path, num_envs: int | None = None) -> dict:
+    import yaml
+
+    path = pathlib.Path(path)
+    raw = yaml.safe_load(path.read_text())
+    if not isinstance(raw, dict) or set(raw) != {"env", "rewards", "ppo"}:
+        raise ConfigError(f"{path}: expected exactly the sections env, rewards, ppo")
+    if num_envs is not None:
+        raw["env"]["num_envs"] = num_envs
+    return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"), "rewards": raw["rewards"],
+            "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
+
+
+def runner_config(cfg: dict, experiment: str = "lowlevel") -> dict:
+    p = cfg["ppo"]
+    model = {"class_name": "MLPModel", "hidden_dims": p["hidden_dims"], "activation": "elu", "obs_normalization": True}
+    return {
+        "num_steps_per_env": p["num_steps_per_env"], "save_interval": p["save_interval"], "experiment_name": experiment,
+        "logger": "tensorboard", "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "algorithm": {"class_name": "PPO", "num_learning_epochs": p["num_learning_epochs"],
+                      "num_mini_batches": p["num_mini_batches"], "clip_param": p["clip_param"], "gamma": p["gamma"],
+                      "lam": p["lam"], "entropy_coef": p["entropy_coef"], "learning_rate": p["learning_rate"],
+                      "schedule": p["schedule"], "desired_kl": p["desired_kl"], "max_grad_norm": 1.0},
+        "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": p["init_noise_std"]}},
+        "critic": dict(model),
+    }
+
+
+def make_library(fld_dir: pathlib.Path, data: str | None, seconds: float = 8.0) -> MotionLibrary:
+    fld, ck = load_model(fld_dir / "fld.pt")
+    return MotionLibrary(load_clips(data, seconds), fld, ck)
+
+
+def make_env(cfg: dict, fld_dir: pathlib.Path, data: str | None, seed: int = 0, library: MotionLibrary | None = None) -> LowLevelEnv:
+    return LowLevelEnv(cfg, library or make_library(fld_dir, data), seed=seed)
+
+
+def git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True,
+                              cwd=pathlib.Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: pathlib.Path, data: str | None) -> dict:
+    """TorchScript policy + manifest (what the policy node checks before it runs anything)."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=2)), fld_dir, data)
+    runner = OnPolicyRunner(env, runner_config(cfg), log_dir=None, device="cpu")
+    infos = runner.load(str(checkpoint))
+    out.mkdir(parents=True, exist_ok=True)
+    runner.export_policy_to_jit(str(out), "policy.pt")
+    lib = env.lib
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "policy_file": "policy.pt",
+        "observation": env.policy_layout.manifest(),
+        "observation_size": env.policy_layout.size,
+        "action": {"size": 12, "meaning": "joint position offset around the default stance",
+                   "scale": cfg["env"]["action_scale"], "clip": cfg["env"]["clip_actions"]},
+        "joint_names": list(R.JOINT_NAMES),
+        "default_joint_pos": R.DEFAULT_Q.tolist(),
+        "rates": {"physics_hz": 1.0 / cfg["env"]["physics_dt"], "policy_hz": 1.0 / env.dt},
+        "actuation": {"kp": cfg["env"]["kp"], "kd": cfg["env"]["kd"], "effort_limit": cfg["env"]["effort_limit"]},
+        "fld": {"run": str(fld_dir), "latent_channels": lib.channels, "fab_mean": lib.fab_mean.tolist(),
+                "fab_std": lib.fab_std.tolist()},
+        "clips": [{"name": n, "gait": g} for n, g in zip(lib.names, lib.gaits)],
+        "synthetic_motion_data": any(c.synthetic for c in lib.clips),
+        "checkpoint": str(checkpoint), "iteration": runner.current_learning_iteration, "infos": infos,
+        "versions": {"python": platform.python_version(), "torch": torch.__version__, "mujoco": mujoco.__version__,
+                     "numpy": np.__version__},
+        "training_commit": git_commit(),
+    }
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    return manifest
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    for name in ("train", "export"):
+        p = sub.add_parser(name)
+        p.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "lowlevel.yaml"))
+        p.add_argument("--fld", default=str(DEFAULT_FLD))
+        p.add_argument("--data", default=None)
+        p.add_argument("--out", required=True)
+    t = sub.choices["train"]
+    t.add_argument("--iterations", type=int, default=500)
+    t.add_argument("--num-envs", type=int, default=None)
+    t.add_argument("--resume", default=None, help="checkpoint to continue from")
+    t.add_argument("--seed", type=int, default=0)
+    sub.choices["export"].add_argument("--checkpoint", required=True)
+    args = ap.parse_args(argv)
+    cfg = load_config(args.config, getattr(args, "num_envs", None))
+    if args.cmd == "export":
+        m = export(pathlib.Path(args.checkpoint), pathlib.Path(args.out), cfg, pathlib.Path(args.fld), args.data)
+        print(f"exported iteration {m['iteration']} to {args.out}")
+        return 0
+    from rsl_rl.runners import OnPolicyRunner
+
+    torch.manual_seed(args.seed)
+    env = make_env(cfg, pathlib.Path(args.fld), args.data, args.seed)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(cfg, indent=1))
+    runner = OnPolicyRunner(env, runner_config(cfg), log_dir=str(out), device="cpu")
+    if args.resume:
+        runner.load(args.resume)
+        print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}")
+    runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

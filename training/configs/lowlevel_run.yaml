@@ -1,0 +1,56 @@
+# The low-level run we train: configs/lowlevel.yaml (the paper's tables) with two terms rescaled,
+# because as written, in our units (N, rad/s^2, reward x dt), they swamp the imitation terms:
+#  - contact_forces -0.005 sum F^2: a standing ANYmal-D carries ~126 N a foot, sum F^2 ~ 64,000,
+#    i.e. -320 per second against at most +5 per second for all tracking terms together (measured in
+#    the first iterations: -733/s vs +1.3/s). Here: only force above 100 N, weight -1e-5.
+#  - joint_acc -7e-5 sum qdd^2: -110/s at the start of training. Here: legged_gym's ANYmal value -2.5e-7.
+# Everything else is the paper's.
+# Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
+# Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
+# PPO: the paper's Table "Training Hyperparameters for PPO". Environment values: public ANYmal configs.
+env:
+  num_envs: 256                # the paper: 4096 on a GPU; see README for the CPU scale
+  nthread: 2
+  episode_length_s: 20.0
+  physics_dt: 0.005            # 200 Hz, as the bridge
+  decimation: 4                # 50 Hz policy
+  action_scale: 0.5            # q* = default + 0.5 a
+  clip_actions: 100.0
+  kp: 80.0
+  kd: 2.0
+  effort_limit: 80.0
+  friction_range: [0.5, 1.25]
+  payload_range: [-1.0, 5.0]   # [kg] on the base
+  push_interval_s: 15.0
+  push_max_vel: 1.0            # [m/s] planar velocity kick
+  min_base_height: 0.25        # [m] terminate below
+  max_tilt: 0.7                # terminate when tilted more than asin(0.7) = 44 deg (upside down too)
+  reset_yaw_range: 3.14159
+
+rewards:
+  lin_vel_tracking:   {weight: 2.0, sigma: 1.0}        # 2 exp(-|v - v_ref|^2)
+  ang_vel_tracking:   {weight: 0.8, scale: 0.8}        # 0.8 exp(-0.8 |w - w_ref|^2)
+  joint_pos_tracking: {weight: 1.4, scale: 2.0}        # 1.4 exp(-2 sum (q - q_ref)^2)
+  gravity_tracking:   {weight: 0.8, scale: 3.0}        # 0.8 exp(-3 |g - g_ref|^2)
+  action_rate:        {weight: -0.005}                 # -0.005 sum (a_t - a_t-1)^2
+  collision:          {weight: -1.0}                   # -sum_{thigh, shank} c_k
+  torque_limits:      {weight: -0.2, soft_ratio: 1.0}  # -0.2 sum max(|tau| - tau_lim, 0)
+  torques:            {weight: -2.0e-5}                # -2e-5 sum tau^2
+  joint_acc:          {weight: -2.5e-7}                # paper -7e-5: see header
+  feet_acc:           {weight: -1.0e-4}                # -1e-4 sum |v_f,t - v_f,t-1|^2
+  contact_forces:     {weight: -1.0e-5, threshold: 100.0} # paper -0.005 sum F^2: see header
+
+ppo:
+  hidden_dims: [512, 256, 128]  # actor and critic MLP
+  num_steps_per_env: 48
+  entropy_coef: 0.002
+  learning_rate: 1.0e-3         # initial value of the adaptive schedule
+  schedule: adaptive
+  lam: 0.95
+  gamma: 0.99
+  desired_kl: 0.01
+  clip_param: 0.2
+  num_learning_epochs: 5
+  num_mini_batches: 4           # the paper's mini-batch 49152 = 4096 x 48 / 4
+  init_noise_std: 1.0
+  save_interval: 25
