@@ -43,13 +43,24 @@ def main() -> None:
         env = LowLevelEnv(cfg, lib)
         act = torch.zeros(args.num_envs, 12)
         env.step(act)
+        physics = [0.0]
+        step = env.backend.step
+
+        def timed(ctrl, substeps):  # the same worlds' raw stepping, timed inside the loop
+            t = time.perf_counter()
+            step(ctrl, substeps)
+            physics[0] += time.perf_counter() - t
+
+        env.backend.step = timed
         t0 = time.perf_counter()
         for _ in range(args.steps):
             env.step(act)
         wall = time.perf_counter() - t0
         env_sps = args.num_envs * args.steps / wall
-        print(f"threads {nthread}: raw physics {raw:9.0f} steps/s | env {env_sps:8.0f} env steps/s = "
-              f"{4 * env_sps:9.0f} physics steps/s ({4 * env_sps / raw:.0%} of raw)")
+        in_env = 4 * args.num_envs * args.steps / physics[0]
+        print(f"threads {nthread}: raw standing worlds {raw:8.0f} steps/s | the env's own worlds {in_env:8.0f} steps/s | "
+              f"env {env_sps:7.0f} env steps/s = {4 * env_sps:8.0f} physics steps/s = {4 * env_sps / in_env:.0%} of "
+              f"the same worlds' raw rate ({4 * env_sps / raw:.0%} of standing)")
 
 
 if __name__ == "__main__":

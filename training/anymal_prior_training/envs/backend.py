@@ -72,8 +72,10 @@ class MujocoBatchBackend:
     def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None:
         if self._mass is None:
             self._mass = self.batch.expand("body_mass")
+        # No set_const(): the dynamics read body_mass directly; what mj_setConst derives from it
+        # (invweight0, used to scale constraint regularisation) stays nominal. Calling it on every
+        # reset cost 9 % of the environment's step time.
         self._mass[ids, self.base_body] = R.BASE_MASS + mass
-        self.batch.set_const()
 
 
 def raw_steps_per_s(model: mujoco.MjModel, num_envs: int, nthread: int, steps: int = 200) -> float:
