@@ -81,3 +81,15 @@ def test_set_terrain_rebuilds_and_respawns_on_top():
     with pytest.raises(ValueError):
         sim.set_terrain("moon", 0.5, 0)
     assert sim.terrain.name == "stairs_down"  # a refused request changes nothing
+
+
+def test_headless_render_shows_the_robot(tmp_path):
+    from anymal_prior_sim.render import SceneRenderer, save_png
+
+    sim = Simulator(SimConfig(terrain="stairs_up", difficulty=0.5))
+    r = SceneRenderer(sim.model, 160, 120)
+    img = r.frame(sim.data)
+    r.close()
+    assert img.shape == (120, 160, 3) and img.std() > 10  # not a blank frame
+    save_png(tmp_path / "x.png", img)
+    assert (tmp_path / "x.png").read_bytes()[:4] == b"\x89PNG"

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.params import ConfigError, Spec, validate
+from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
 
 from . import config as cfgmod
 from .envs.lowlevel_env import LowLevelEnv
@@ -52,11 +52,9 @@ PPO_SCHEMA = {
 
 
 def load_config(path: str | pathlib.Path, num_envs: int | None = None) -> dict:
-    import yaml
-
     path = pathlib.Path(path)
-    raw = yaml.safe_load(path.read_text())
-    if not isinstance(raw, dict) or set(raw) != {"env", "rewards", "ppo"}:
+    raw = read_yaml_mapping(path)
+    if set(raw) != {"env", "rewards", "ppo"}:
         raise ConfigError(f"{path}: expected exactly the sections env, rewards, ppo")
     if num_envs is not None:
         raw["env"]["num_envs"] = num_envs

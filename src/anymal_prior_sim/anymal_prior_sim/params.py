@@ -76,15 +76,21 @@ def validate(values: Mapping[str, Any], schema: Mapping[str, Spec], where: str =
     return out
 
 
-def load_ros_params(path: str | pathlib.Path, node_name: str) -> dict[str, Any]:
-    """The ``ros__parameters`` of ``node_name`` (or of ``/**``) in a ROS 2 parameter file."""
+def read_yaml_mapping(path: str | pathlib.Path) -> dict[str, Any]:
+    """A YAML file whose top level is a mapping, or ConfigError naming the file."""
     path = pathlib.Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as e:
-        raise ConfigError(f"{path}: cannot read parameter file: {e}") from None
+        raise ConfigError(f"{path}: cannot read: {e}") from None
     if not isinstance(doc, dict):
-        raise ConfigError(f"{path}: expected a mapping of node names")
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    return doc
+
+
+def load_ros_params(path: str | pathlib.Path, node_name: str) -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node_name`` (or of ``/**``) in a ROS 2 parameter file."""
+    doc = read_yaml_mapping(path)
     for key in (node_name, f"/{node_name}", "/**"):
         if key in doc:
             block = doc[key]
