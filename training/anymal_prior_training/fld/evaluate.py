@@ -27,14 +27,18 @@ from .train import load_clips, load_model  # noqa: E402
 
 
 @torch.no_grad()
-def holdout_rmse(model, ck, clips) -> dict[str, float]:
+def holdout_rmse(model, ck, clips) -> tuple[dict[str, float], dict[str, float]]:
+    """(RMSE per state channel in physical units, RMSE of the joint positions per gait [rad])."""
     cfg = ck["config"]
     w = make_windows(clips, tuple(ck["channels"]), ck["mean"], ck["std"], cfg["segment_length"],
                      cfg["propagation_horizon"], cfg["holdout_fraction"], "holdout")
     recon = torch.cat([model(w.inputs[i : i + 256], cfg["propagation_horizon"]) for i in range(0, len(w.inputs), 256)])
     err = (recon - w.targets).numpy() * ck["std"][None, None, :, None]  # physical units
     rmse = np.sqrt((err**2).mean(axis=(0, 1, 3)))
-    return dict(zip(ck["channels"], rmse.astype(float).tolist()))
+    joints = [k for k, c in enumerate(ck["channels"]) if c.startswith("joint_pos")]
+    gait_of = np.array([clips[i].gait for i in w.clip_index])
+    by_gait = {g: float(np.sqrt((err[gait_of == g][:, :, joints] ** 2).mean())) for g in sorted(set(gait_of))}
+    return dict(zip(ck["channels"], rmse.astype(float).tolist())), by_gait
 
 
 @torch.no_grad()
@@ -70,7 +74,9 @@ def evaluate(run: pathlib.Path, data: str | None = None, seconds: float = 8.0) -
     synthetic = any(c.synthetic for c in clips)
     tag = " (SYNTHETIC gait library)" if synthetic else ""
     h = ck["config"]["segment_length"]
-    metrics: dict = {"segment_length": h, "holdout_rmse": holdout_rmse(model, ck, clips), "synthetic": synthetic}
+    per_channel, per_gait = holdout_rmse(model, ck, clips)
+    metrics: dict = {"segment_length": h, "holdout_rmse": per_channel, "holdout_joint_rmse_by_gait": per_gait,
+                     "synthetic": synthetic}
     params, freq_err, feats = {}, {}, {}
     for c in clips:
         p, rec = per_frame(model, ck, c)
@@ -153,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
           f"gait separability {m['gait_separability_nearest_centroid']:.3f}")
     for k, v in rm.items():
         print(f"  {k:24s} {v:.4f}")
+    print("  joint-position RMSE by gait [rad]: " + ", ".join(f"{g} {v:.4f}" for g, v in m["holdout_joint_rmse_by_gait"].items()))
     for name, fr in m["frequency"].items():
         print(f"  {name:28s} stride {fr['true_hz']:.2f} Hz, latent {fr['latent_hz']}")
     return 0
