@@ -24,7 +24,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import Imu, JointState, PointCloud2
 
 from . import robot as R
 from .commands import CommandError, CommandGate
@@ -107,8 +107,7 @@ class SimBridge(Node):
         self.pub_odom = self.create_publisher(Odometry, "/odom", RELIABLE)
         self.pub_contacts = self.create_publisher(FootContacts, "/foot_contacts", RELIABLE)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", qos_profile_sensor_data)
-        self.pub_cloud = self.create_publisher(type(make_cloud(np.zeros((0, 3)), np.zeros(0), "", 0.0)),
-                                               "/lidar/points", qos_profile_sensor_data)
+        self.pub_cloud = self.create_publisher(PointCloud2, "/lidar/points", qos_profile_sensor_data)
         self.pub_map = self.create_publisher(ElevationMap, "/elevation_map", QoSProfile(depth=1))
         self.create_subscription(JointState, "/joint_targets", self._on_targets, RELIABLE)
         self.create_service(ResetRobot, "/sim/reset", self._on_reset)

@@ -18,6 +18,7 @@ from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model
 from anymal_prior_sim.terrain import generate
 
+from ..motion.clip import quat_mul
 from .backend import MujocoBatchBackend, PhysicsBackend
 from .motion_library import MotionLibrary
 from .observations import lowlevel_critic, lowlevel_policy
@@ -115,8 +116,6 @@ class LowLevelEnv(VecEnv):
         ref = self.lib.reference(self.clip[ids], self.frame[ids])
         yaw = self.rng.uniform(-e["reset_yaw_range"], e["reset_yaw_range"], k)
         qz = np.stack([np.cos(yaw / 2), np.zeros(k), np.zeros(k), np.sin(yaw / 2)], -1)
-        from ..motion.clip import quat_mul
-
         quat = quat_mul(qz, ref["quat"])
         rot = quat_to_rot(quat)
         qpos = np.zeros((k, self.backend.model.nq))
