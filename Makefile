@@ -11,7 +11,8 @@ test: bootstrap
 	@bash scripts/run_tests.sh
 
 bench: bootstrap
-	@bash -c 'source scripts/env.sh && python tests/benchmarks/bench_bridge.py'
+	@bash -c 'source scripts/env.sh && python tests/benchmarks/bench_bridge.py && \
+	  python tests/benchmarks/bench_perception.py && python tests/benchmarks/bench_lowlevel_env.py'
 
 clean:
 	rm -rf build install log outputs
