@@ -50,6 +50,12 @@ def test_checkpoint_resume_and_export(setup):
     assert m["observation"] == env.policy_layout.manifest() and m["observation_size"] == env.policy_layout.size
     assert m["rates"] == {"physics_hz": 200.0, "policy_hz": 50.0} and m["synthetic_motion_data"] is True
     assert {"torch", "mujoco", "numpy", "python"} <= set(m["versions"]) and len(m["fld"]["fab_mean"]) == 3
+    slim = torch.load(root / "export" / "checkpoint.pt", weights_only=False)
+    assert "optimizer_state_dict" not in slim and slim["iter"] == 1
+    resumed = OnPolicyRunner(make_env(cfg, root / "fld", str(root / "data")), runner_config(cfg), log_dir=None, device="cpu")
+    resumed.load(str(root / "export" / "checkpoint.pt"),
+                 load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True})
+    assert resumed.current_learning_iteration == 1
     policy, _ = load_policy(root / "export", env)
     obs = env.get_observations()["policy"]
     with torch.no_grad():

@@ -2,6 +2,7 @@
 
   python -m anymal_prior_training.lowlevel train --out runs/lowlevel/a [--iterations 500] [--resume CKPT]
   python -m anymal_prior_training.lowlevel export --checkpoint runs/lowlevel/a/model_500.pt --out training/artifacts/lowlevel
+  python -m anymal_prior_training.lowlevel train --out runs/lowlevel/b --resume training/artifacts/lowlevel/checkpoint.pt
 
 Clips: the built-in SYNTHETIC gait library unless --data names a folder of clips; FLD: the shipped
 model in training/artifacts/fld_synthetic_h31 unless --fld names another run. rsl-rl prints each
@@ -125,6 +126,9 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: path
         "training_commit": git_commit(),
     }
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    # weights to resume training from, without the optimizer state (a third of the size)
+    ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    torch.save({k: v for k, v in ck.items() if "optimizer" not in k}, out / "checkpoint.pt")
     return manifest
 
 
@@ -158,8 +162,12 @@ def main(argv: list[str] | None = None) -> int:
     (out / "config.json").write_text(json.dumps(cfg, indent=1))
     runner = OnPolicyRunner(env, runner_config(cfg), log_dir=str(out), device="cpu")
     if args.resume:
-        runner.load(args.resume)
-        print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}")
+        ck = torch.load(args.resume, map_location="cpu", weights_only=False)
+        slim = "optimizer_state_dict" not in ck  # an exported checkpoint.pt: weights only, fresh optimizer
+        runner.load(args.resume, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True}
+                    if slim else None)
+        print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
+              + (" (weights only: new optimizer state)" if slim else ""))
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 
