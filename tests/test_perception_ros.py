@@ -175,3 +175,37 @@ def test_bad_inputs_give_invalid_outputs_not_crashes(perception_alone):
     assert proc.proc.poll() is None  # still running
     out = proc.stop()
     assert "NaN/inf points" in out and "missing" in out
+
+
+def test_node_builds_its_own_map_from_lidar():
+    domain = unique_domain_id()
+    bridge = Process("anymal_prior_sim", "bridge", bridge_args(mode="lockstep", terrain="boxes", difficulty=1.0,
+                                                               elevation_map_enabled=False), domain)
+    perception = Process("anymal_prior_policy", "perception",
+                         ["--ros-args", "-p", "terrain_source:=lidar", "-p", "map_size_m:=8.0"], domain)
+    probe = Probe(domain)
+    try:
+        maps = probe.collect(ElevationMap, "/perception/elevation_map", depth=10)
+        drv = Lockstep(probe)
+        node = probe.node
+        probe.spin_until(lambda: node.count_subscribers("/lidar/points") >= 1 and node.count_publishers("/perception/elevation_map"),
+                         DISCOVERY, "the perception node")
+        for _ in range(100):
+            drv.step(5)  # a cloud every 5 periods
+            if len(maps) >= 3:
+                break
+        assert len(maps) >= 3
+        m = maps[-1]
+        h = np.asarray(m.heights, np.float32).reshape(m.size_x, m.size_y)
+        seen = np.isfinite(h)
+        assert 0.05 < seen.mean() < 0.9  # a standing VLP-16 sees a ring beyond ~2.2 m, not its feet
+        from anymal_prior_sim.terrain import generate
+
+        off = (np.arange(m.size_x) - m.size_x / 2 + 0.5) * m.resolution
+        gx, gy = np.meshgrid(m.center.x + off, m.center.y + off, indexing="ij")
+        truth = generate("boxes", 1.0, 0).height_at(np.stack([gx, gy], -1))
+        assert np.median(np.abs(h[seen] - truth[seen])) < 0.01
+    finally:
+        probe.close()
+        perception.stop()
+        bridge.stop()
