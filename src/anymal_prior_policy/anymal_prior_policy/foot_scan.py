@@ -14,6 +14,8 @@ from typing import Callable
 
 import numpy as np
 
+from anymal_prior_sim.robot import yaw_from_quat_wxyz  # noqa: F401  (re-exported for callers of this module)
+
 UNKNOWN_FILL = 0.0
 
 HeightSource = Callable[[np.ndarray], np.ndarray]  # world xy [..., 2] -> heights [...] (NaN = unknown)
@@ -42,11 +44,6 @@ class RingPattern:
     @property
     def points_per_foot(self) -> int:
         return int(sum(self.counts))
-
-
-def yaw_from_quat_wxyz(quat: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.moveaxis(np.asarray(quat, dtype=np.float64), -1, 0)
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def sample_points(pattern: RingPattern, feet_xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:

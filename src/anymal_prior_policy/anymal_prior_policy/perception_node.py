@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated
 from anymal_prior_sim.params import Spec
-from anymal_prior_sim.ros_msgs import read_cloud_xyz, to_seconds
+from anymal_prior_sim.ros_msgs import read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
 
 from .foot_scan import RingPattern, foot_scan, yaw_from_quat_wxyz
@@ -227,12 +227,11 @@ class Perception(Node):
         if self.sparse is None:
             out.ranges, out.valid, out.status = [c.max_range] * c.size, False, "no cloud yet"
             return out
-        stamp, ranges, problem = self.sparse
-        sec = int(np.floor(stamp))
-        out.header.stamp.sec, out.header.stamp.nanosec = sec, int(round((stamp - sec) * 1e9)) % 1_000_000_000
+        t_cloud, ranges, problem = self.sparse
+        out.header.stamp = stamp(t_cloud)
         out.ranges = ranges.tolist()
-        if not problem and abs(t - stamp) > self.p["max_age_s"]:
-            problem = f"cloud is {t - stamp:.2f} s older than the joint state"
+        if not problem and abs(t - t_cloud) > self.p["max_age_s"]:
+            problem = f"cloud is {t - t_cloud:.2f} s older than the joint state"
             self.warn("warning", f"sparse LiDAR invalid: {problem}")
         out.valid, out.status = not problem, problem or "ok"
         return out

@@ -171,6 +171,12 @@ def quat_wxyz_to_matrix(quat: np.ndarray) -> np.ndarray:
     ], -2)
 
 
+def yaw_from_quat_wxyz(quat: np.ndarray) -> np.ndarray:
+    """Heading (rotation about world z) of quaternions [..., 4] (w, x, y, z)."""
+    w, x, y, z = np.moveaxis(np.asarray(quat, dtype=np.float64), -1, 0)
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
 def foot_positions_world(base_pos: np.ndarray, base_quat_wxyz: np.ndarray, q: np.ndarray) -> np.ndarray:
     """FOOT frames in the world (or odom) frame [..., 4, 3] from base pose and joint positions."""
     rot = quat_wxyz_to_matrix(base_quat_wxyz)

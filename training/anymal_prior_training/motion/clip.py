@@ -173,7 +173,7 @@ def tile(base_pos: np.ndarray, base_quat: np.ndarray, joint_pos: np.ndarray, cyc
     """Repeat a single-stride clip ``cycles`` times. Copy k is the stride moved by k times its net
     planar motion (translation and yaw); the last frame of a copy is the first of the next, so
     the shared frame appears once."""
-    d_yaw = _yaw(base_quat[-1]) - _yaw(base_quat[0])
+    d_yaw = float(R.yaw_from_quat_wxyz(base_quat[-1]) - R.yaw_from_quat_wxyz(base_quat[0]))
     ps, qs, js = [base_pos], [base_quat], [joint_pos]
     for k in range(1, cycles):
         yaw = k * d_yaw
@@ -186,8 +186,3 @@ def tile(base_pos: np.ndarray, base_quat: np.ndarray, joint_pos: np.ndarray, cyc
         qs.append(quat_mul(np.broadcast_to(qz, base_quat.shape), base_quat)[1:])
         js.append(joint_pos[1:])
     return np.concatenate(ps), np.concatenate(qs), np.concatenate(js)
-
-
-def _yaw(q: np.ndarray) -> float:
-    w, x, y, z = q
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
