@@ -60,10 +60,8 @@ class Simulator:
         self._vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
         self._act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
         self._base = m.body("base").id
-        self._geom_to_foot = np.full(m.ngeom, -1, dtype=np.int64)
-        for k, leg in enumerate(R.LEG_NAMES):
-            self._geom_to_foot[m.geom(f"{leg}_FOOT_collision").id] = k
-        self._rot9, self._wrench = np.zeros(9), np.zeros(6)
+        self._foot_touch = np.array([m.sensor(f"{leg}_FOOT_touch").adr[0] for leg in R.LEG_NAMES])
+        self._rot9 = np.zeros(9)
         self._imu = {k: (m.sensor(f"imu_{k}").adr[0], m.sensor(f"imu_{k}").dim[0]) for k in ("gyro", "acc", "quat")}
         self.lidar = LidarCaster(m, "lidar", self.config.lidar, terrain_top=float(max(terrain.cells.max(), terrain.verts.max())))
         self.data.time = now
@@ -121,15 +119,11 @@ class Simulator:
         return get("quat"), get("gyro"), get("acc")
 
     def foot_contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """(in contact [4] bool, summed normal force [4] N) per foot, LEG_NAMES order."""
-        m, d = self.model, self.data
-        force = np.zeros(4)
-        if d.ncon:
-            foot = self._geom_to_foot[d.contact.geom[: d.ncon]].max(axis=1)  # -1: not a foot contact
-            buf = self._wrench
-            for c in np.flatnonzero(foot >= 0):
-                mujoco.mj_contactForce(m, d, int(c), buf)
-                force[foot[c]] += abs(buf[0])
+        """(in contact [4] bool, summed normal force [4] N) per foot, LEG_NAMES order.
+
+        Read from the feet's touch sensors, the same source the training environment uses.
+        """
+        force = self.data.sensordata[self._foot_touch].copy()
         return force > 1e-6, force
 
     def foot_positions(self) -> np.ndarray:

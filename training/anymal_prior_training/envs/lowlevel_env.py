@@ -25,10 +25,6 @@ from .observations import lowlevel_critic, lowlevel_policy
 from .rewards import RewardTable, StepData
 
 
-def quat_to_rot(q: np.ndarray) -> np.ndarray:
-    return R.quat_wxyz_to_matrix(q)
-
-
 class LowLevelEnv(VecEnv):
     def __init__(self, cfg: dict, library: MotionLibrary, backend: PhysicsBackend | None = None, seed: int = 0):
         self.cfg = cfg
@@ -99,7 +95,7 @@ class LowLevelEnv(VecEnv):
 
     # --- internals ---------------------------------------------------------------------------
     def _base(self, s: dict) -> dict:
-        rot = quat_to_rot(s["qpos"][:, 3:7])
+        rot = R.quat_wxyz_to_matrix(s["qpos"][:, 3:7])
         return {"rot": rot, "lin_vel": np.einsum("nji,nj->ni", rot, s["qvel"][:, :3]), "ang_vel": s["qvel"][:, 3:6],
                 "gravity": -rot[:, 2, :]}  # R^T (0, 0, -1)
 
@@ -117,7 +113,7 @@ class LowLevelEnv(VecEnv):
         yaw = self.rng.uniform(-e["reset_yaw_range"], e["reset_yaw_range"], k)
         qz = np.stack([np.cos(yaw / 2), np.zeros(k), np.zeros(k), np.sin(yaw / 2)], -1)
         quat = quat_mul(qz, ref["quat"])
-        rot = quat_to_rot(quat)
+        rot = R.quat_wxyz_to_matrix(quat)
         qpos = np.zeros((k, self.backend.model.nq))
         qvel = np.zeros((k, self.backend.model.nv))
         qpos[:, 2] = ref["height"] + 0.01
