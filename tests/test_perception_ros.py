@@ -143,7 +143,7 @@ def test_bad_inputs_give_invalid_outputs_not_crashes(perception_alone):
     assert not s.valid and "missing" in s.status and np.isfinite(s.heights).all()
 
     js, od, em = _inputs(3.0, odom_t=1.5)
-    later, _, _ = _inputs(3.02)  # a joint state waits for its odometry; the next one releases it
+    later, _, _ = _inputs(3.31)  # a joint state waits for its odometry until a newer one is max_age_s ahead
     s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js), ("js", later)],
                       "a scan with stale odometry")
     assert not s.valid and "odometry" in s.status
@@ -172,6 +172,19 @@ def test_bad_inputs_give_invalid_outputs_not_crashes(perception_alone):
     pts_ok = make_cloud(pts[:1], np.zeros(1), "lidar", 7.5)
     s = _send_and_get(probe, pubs, sparse, [("cloud", pts_ok), ("odom", od), ("js", js)], "sparse with a stale cloud")
     assert not s.valid and "older" in s.status
+    # two joint states ahead of their odometry (a busy executor): each goes with the pose of its own time
+    em = _inputs(10.0)[2]
+    (js1, od1, _), (js2, od2, _) = _inputs(10.0), _inputs(10.02)
+    od2.pose.pose.position.x = 0.1
+    n = len(scans)
+    for key, msg in [("map", em), ("js", js1), ("js", js2), ("odom", od1), ("odom", od2)]:
+        pubs[key].publish(msg)
+        probe.spin_for(0.05)
+    probe.spin_until(lambda: len([s for s in scans[n:] if s.header.stamp in (js1.header.stamp, js2.header.stamp)]) == 2,
+                     10.0, "the scans of two joint states that came before their odometry")
+    s1, s2 = [next(s for s in scans[n:] if s.header.stamp == j.header.stamp) for j in (js1, js2)]
+    assert s1.valid and s2.valid
+    assert s2.foot_positions[0].x - s1.foot_positions[0].x == pytest.approx(0.1, abs=1e-9)
     assert proc.proc.poll() is None  # still running
     out = proc.stop()
     assert "NaN/inf points" in out and "missing" in out

@@ -2,9 +2,11 @@
 
 Event-driven on /joint_states (so a lock-step simulation stays deterministic): each state gives
 one /perception/foot_scan, stamped with that state's time, and one /perception/sparse_lidar,
-stamped with the cloud's time. A joint state waits for the odometry of its own time (topics may
-arrive in either order) and is combined with the odometry nearest to it; if that never comes, the
-next joint state releases it with the nearest one there is (and the age check decides). Faulty inputs give a throttled warning and an output with
+stamped with the cloud's time. Joint states wait, in order, for odometry of their own time or later
+(topics may arrive in either order, and a busy executor may take several joint states before the
+odometry between them) and are combined with the odometry nearest to them. A joint state whose
+odometry has not come once a newer joint state is more than ``max_age_s`` ahead (or 20 are waiting)
+goes with the nearest there is, and the age check decides. Faulty inputs give a throttled warning and an output with
 ``valid: false`` and the reason in ``status``; never a crash, never a NaN.
 
   sub /joint_states (sensor_msgs/JointState), /odom (nav_msgs/Odometry),
@@ -61,6 +63,7 @@ SCHEMA: dict[str, Spec] = {
     "base_frame": Spec(str),
     "lidar_frame": Spec(str),
 }
+MAX_PENDING = 20  # joint states waiting for their odometry
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -83,7 +86,7 @@ class Perception(Node):
             raise ConfigError(str(e)) from None
         self.warn = ThrottledLog(self)
         self.odoms: deque[Odometry] = deque(maxlen=20)
-        self.pending: JointState | None = None
+        self.pending: deque[JointState] = deque()
         self.map: tuple[float, GridMap, object] | None = None  # (stamp [s], grid, stamp message)
         self.sparse: tuple[float, np.ndarray, str] | None = None  # (cloud stamp, ranges, problem or "")
         self.count = 0
@@ -111,10 +114,9 @@ class Perception(Node):
         return min(self.odoms, key=lambda o: abs(to_seconds(o.header.stamp) - t), default=None)
 
     def _try_pending(self) -> None:
-        js = self.pending
-        if js is not None and self.odoms and to_seconds(self.odoms[-1].header.stamp) >= to_seconds(js.header.stamp) - 1e-9:
-            self.pending = None
-            self._process(js)
+        newest = to_seconds(self.odoms[-1].header.stamp) if self.odoms else -np.inf
+        while self.pending and to_seconds(self.pending[0].header.stamp) <= newest + 1e-9:
+            self._process(self.pending.popleft())
 
     def _on_map(self, msg: ElevationMap) -> None:
         if self.builder is not None:
@@ -172,10 +174,11 @@ class Perception(Node):
         self.count += 1
         if (self.count - 1) % self.p["publish_every"]:
             return
-        if self.pending is not None:  # its odometry never came: go with the nearest there is
-            js, self.pending = self.pending, None
-            self._process(js)
-        self.pending = msg
+        self.pending.append(msg)
+        t = to_seconds(msg.header.stamp)
+        while self.pending and (len(self.pending) > MAX_PENDING or
+                                t - to_seconds(self.pending[0].header.stamp) > self.p["max_age_s"]):
+            self._process(self.pending.popleft())  # its odometry never came: go with the nearest there is
         self._try_pending()
 
     def _process(self, js: JointState) -> None:
