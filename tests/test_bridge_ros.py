@@ -13,6 +13,7 @@ from anymal_prior_sim.ros_msgs import read_cloud_xyz, to_seconds
 from anymal_prior_sim.terrain import generate
 from ros_helpers import Probe, Process, bridge_args, unique_domain_id
 
+PERIOD = R.Timing().control_dt  # [s] the bridge runs on these defaults
 DISCOVERY = 15.0  # [s] generous: first message typically ~0.4 s, seen up to ~1.9 s
 
 
@@ -37,10 +38,15 @@ class Lockstep:
                          "the bridge's /joint_targets subscription and first /joint_states")
 
     def step(self, n: int, q: np.ndarray = R.DEFAULT_Q) -> None:
+        """Send n commands, each after the state of the previous one arrived.
+
+        Waits by stamp, not by message count: the bridge republishes its state when a subscriber
+        appears or on a reset, and such a copy arriving late must not be taken for the next period.
+        """
         for _ in range(n):
-            before = len(self.joints)
+            t_next = self.last_time() + PERIOD - 1e-6
             self.pub.publish(target(q))
-            self.probe.spin_until(lambda: len(self.joints) > before, 10.0, "the next /joint_states")
+            self.probe.spin_until(lambda: self.last_time() >= t_next, 10.0, "the next /joint_states")
 
     def last_time(self) -> float:
         return to_seconds(self.joints[-1].header.stamp)
@@ -74,8 +80,8 @@ def test_lockstep_advances_exactly_one_period_per_command(lockstep_flat):
     drv, _ = lockstep_flat
     t0, n0 = drv.last_time(), len(drv.joints)
     drv.step(5)
-    assert len(drv.joints) - n0 == 5
-    assert drv.last_time() == pytest.approx(t0 + 5 * 0.02, abs=1e-6)
+    new = [to_seconds(m.header.stamp) for m in drv.joints[n0:]]
+    np.testing.assert_allclose(new, t0 + PERIOD * np.arange(1, 6), atol=1e-6)  # one state per command, in order
     drv.probe.spin_until(lambda: drv.clock and abs(to_seconds(drv.clock[-1].clock) - drv.last_time()) < 1e-9,
                          5.0, "/clock to show the same simulation time as /joint_states")
 
@@ -135,7 +141,7 @@ def test_reset_and_terrain_services_and_map_agrees_with_generator(lockstep_flat)
 def realtime_bridge():
     domain = unique_domain_id()
     proc = Process("anymal_prior_sim", "bridge",
-                   bridge_args(mode="realtime", terrain="flat", command_timeout_s=0.4, lidar_enabled=False), domain)
+                   bridge_args(mode="realtime", terrain="flat", command_timeout_s=1.0, lidar_enabled=False), domain)
     probe = Probe(domain)
     yield probe, proc
     probe.close()
@@ -153,7 +159,7 @@ def test_malformed_commands_are_rejected_and_the_robot_keeps_standing(realtime_b
     probe.spin_until(lambda: now() > t + 1.0, 10.0, "1 s of standing")
     q_stand = np.array(joints[-1].position)
     # a valid target visibly not the default stance (front knees bent 0.25 rad more), repeated
-    # within the 0.4 s timeout as a controller would
+    # every 0.05 s as a controller would; the 1 s timeout leaves margin for a starved test process
     good = R.DEFAULT_Q.copy()
     good[[2, 5]] -= 0.25
     names = list(R.JOINT_NAMES)
@@ -182,8 +188,9 @@ def test_malformed_commands_are_rejected_and_the_robot_keeps_standing(realtime_b
     # no commands: after the timeout the bridge returns to the default stance and keeps standing
     timer.cancel()
     t = now()
-    probe.spin_until(lambda: now() > t + 1.5, 10.0, "1.5 s without commands")
-    assert np.abs(np.array(joints[-1].position) - q_stand).max() < 0.03
+    probe.spin_until(lambda: now() > t + 2.5, 10.0, "2.5 s without commands")
+    # back to the stance (the feet may have slid a little: 0.05 rad, vs 0.25 rad of bent knees)
+    assert np.abs(np.array(joints[-1].position) - q_stand).max() < 0.05
     assert odom[-1].pose.pose.position.z > 0.45
     out = proc.stop()
     for reason in ("12 names but 11 positions", "missing", "unknown", "duplicate", "non-finite", "only position"):
