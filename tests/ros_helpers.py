@@ -53,6 +53,8 @@ class Process:
         return self.proc.wait(timeout=timeout)
 
     def stop(self, timeout: float = 15.0) -> str:
+        """SIGINT, as Ctrl-C would; the output ends with a harness line giving the exit code."""
+        note = ""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
@@ -60,7 +62,12 @@ class Process:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        return self.output()
+                note = f" (no exit within {timeout:g} s of SIGINT: killed)"
+        return self.output() + f"\n[harness] exit code {self.proc.returncode}{note}\n"
+
+    @property
+    def returncode(self) -> int | None:
+        return self.proc.poll()
 
 
 def bridge_args(**params: Any) -> list[str]:

@@ -193,6 +193,7 @@ def test_malformed_commands_are_rejected_and_the_robot_keeps_standing(realtime_b
     assert np.abs(np.array(joints[-1].position) - q_stand).max() < 0.05
     assert odom[-1].pose.pose.position.z > 0.45
     out = proc.stop()
+    assert proc.returncode == 0, out
     for reason in ("12 names but 11 positions", "missing", "unknown", "duplicate", "non-finite", "only position"):
         assert reason in out, f"no error logged for: {reason}\n{out}"
     assert "rejected 7" in out, out

@@ -2,12 +2,14 @@
 
 Event-driven on /joint_states (so a lock-step simulation stays deterministic): each state gives
 one /perception/foot_scan, stamped with that state's time, and one /perception/sparse_lidar,
-stamped with the cloud's time. Joint states wait, in order, for odometry of their own time or later
-(topics may arrive in either order, and a busy executor may take several joint states before the
-odometry between them) and are combined with the odometry nearest to them. A joint state whose
-odometry has not come once a newer joint state is more than ``max_age_s`` ahead (or 20 are waiting)
-goes with the nearest there is, and the age check decides. Faulty inputs give a throttled warning and an output with
-``valid: false`` and the reason in ``status``; never a crash, never a NaN.
+stamped with the cloud's time. Joint states wait, in order, for odometry of their own time or
+later (topics may arrive in either order, and a busy executor may take several joint states
+before the odometry between them) and go with the odometry nearest to them; with
+``terrain_source: lidar`` clouds likewise wait for their odometry before they are mapped. An input
+whose odometry has not come once a newer joint state is more than ``max_age_s`` ahead (or 20 are
+waiting) goes with the nearest there is, and the age check decides. Faulty inputs give a
+throttled warning and an output with ``valid: false`` and the reason in ``status``; never a
+crash, never a NaN.
 
   sub /joint_states (sensor_msgs/JointState), /odom (nav_msgs/Odometry),
       /elevation_map (anymal_prior_msgs/ElevationMap), /lidar/points (sensor_msgs/PointCloud2)
@@ -63,7 +65,7 @@ SCHEMA: dict[str, Spec] = {
     "base_frame": Spec(str),
     "lidar_frame": Spec(str),
 }
-MAX_PENDING = 20  # joint states waiting for their odometry
+MAX_PENDING = 20  # joint states, or clouds, waiting for their odometry
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -86,7 +88,8 @@ class Perception(Node):
             raise ConfigError(str(e)) from None
         self.warn = ThrottledLog(self)
         self.odoms: deque[Odometry] = deque(maxlen=20)
-        self.pending: deque[JointState] = deque()
+        self.pending: deque[JointState] = deque()  # joint states waiting for their odometry
+        self.clouds: deque[tuple[float, np.ndarray, object]] = deque()  # clouds waiting to be mapped (lidar source)
         self.map: tuple[float, GridMap, object] | None = None  # (stamp [s], grid, stamp message)
         self.sparse: tuple[float, np.ndarray, str] | None = None  # (cloud stamp, ranges, problem or "")
         self.count = 0
@@ -114,8 +117,20 @@ class Perception(Node):
         return min(self.odoms, key=lambda o: abs(to_seconds(o.header.stamp) - t), default=None)
 
     def _try_pending(self) -> None:
+        """Map the clouds, then process the joint states, that the newest odometry has caught up with."""
         newest = to_seconds(self.odoms[-1].header.stamp) if self.odoms else -np.inf
+        while self.clouds and self.clouds[0][0] <= newest + 1e-9:
+            self._map_cloud(*self.clouds.popleft())
         while self.pending and to_seconds(self.pending[0].header.stamp) <= newest + 1e-9:
+            self._process(self.pending.popleft())
+
+    def _release(self, t: float) -> None:
+        """Inputs whose odometry has not come by ``t`` + max_age_s go with the nearest there is."""
+        max_age = self.p["max_age_s"]
+        while self.clouds and (len(self.clouds) > MAX_PENDING or t - self.clouds[0][0] > max_age):
+            self._map_cloud(*self.clouds.popleft())
+        while self.pending and (len(self.pending) > MAX_PENDING or
+                                t - to_seconds(self.pending[0].header.stamp) > max_age):
             self._process(self.pending.popleft())
 
     def _on_map(self, msg: ElevationMap) -> None:
@@ -159,26 +174,28 @@ class Perception(Node):
             self.sparse = (t, np.full(self.cone.size, self.cone.max_range, np.float32), problem)
             return
         self.sparse = (t, self.cone.reduce(pts), "")
-        if self.builder is not None:
-            od = self._nearest_odom(t)
-            if od is None or abs(to_seconds(od.header.stamp) - t) > self.p["max_age_s"]:
-                self.warn("warning", "not mapping a cloud without odometry within max_age_s of it")
-                return
-            pos, quat = pose_of(od)
-            rot = R.quat_wxyz_to_matrix(quat)
-            self.builder.update(pos + (pts + R.LIDAR_IN_BASE) @ rot.T, pos, t)
-            self.map = (t, self.builder.grid(), msg.header.stamp)
-            self._publish_own_map(msg.header.stamp)
+        if self.builder is not None:  # registered with the odometry of its own time: wait for it
+            self.clouds.append((t, pts, msg.header.stamp))
+            self._release(t)
+            self._try_pending()
+
+    def _map_cloud(self, t: float, pts: np.ndarray, cloud_stamp) -> None:
+        od = self._nearest_odom(t)
+        if od is None or abs(to_seconds(od.header.stamp) - t) > self.p["max_age_s"]:
+            self.warn("warning", "not mapping a cloud without odometry within max_age_s of it")
+            return
+        pos, quat = pose_of(od)
+        rot = R.quat_wxyz_to_matrix(quat)
+        self.builder.update(pos + (pts + R.LIDAR_IN_BASE) @ rot.T, pos, t)
+        self.map = (t, self.builder.grid(), cloud_stamp)
+        self._publish_own_map(cloud_stamp)
 
     def _on_joints(self, msg: JointState) -> None:
         self.count += 1
         if (self.count - 1) % self.p["publish_every"]:
             return
         self.pending.append(msg)
-        t = to_seconds(msg.header.stamp)
-        while self.pending and (len(self.pending) > MAX_PENDING or
-                                t - to_seconds(self.pending[0].header.stamp) > self.p["max_age_s"]):
-            self._process(self.pending.popleft())  # its odometry never came: go with the nearest there is
+        self._release(to_seconds(msg.header.stamp))
         self._try_pending()
 
     def _process(self, js: JointState) -> None:
