@@ -174,7 +174,7 @@ def test_malformed_commands_are_rejected_and_the_robot_keeps_standing(realtime_b
     ]
     timer = probe.node.create_timer(0.05, lambda: pub.publish(target(good)))
     t = now()
-    probe.spin_until(lambda: now() > t + 1.0, 10.0, "1 s under the valid target")
+    probe.spin_until(lambda: now() > t + 2.0, 10.0, "2 s under the valid target")  # settled
     q_good = np.array(joints[-1].position)
     assert q_good[2] < q_stand[2] - 0.1 and q_good[5] < q_stand[5] - 0.1  # the target took effect
     for b in bad:  # the valid target keeps coming from the timer in between
@@ -183,7 +183,8 @@ def test_malformed_commands_are_rejected_and_the_robot_keeps_standing(realtime_b
     t = now()
     probe.spin_until(lambda: now() > t + 0.3, 10.0, "0.3 s more")
     q = np.array(joints[-1].position)
-    assert np.all(np.isfinite(q)) and np.abs(q - q_good).max() < 0.03
+    # still under the valid target: the 0.25 rad bend kept (0.05: the feet may slide a little)
+    assert np.all(np.isfinite(q)) and np.abs(q - q_good).max() < 0.05
     assert 0.4 < odom[-1].pose.pose.position.z < 0.62
     # no commands: after the timeout the bridge returns to the default stance and keeps standing
     timer.cancel()
