@@ -123,7 +123,9 @@ def _send_and_get(probe, pubs, box, msgs, what):
     n = len(box)
     for key, msg in msgs:
         pubs[key].publish(msg)
-        probe.spin_for(0.05)  # keep the order: inputs first, then the joint state that triggers
+        # keep the order: map and cloud must land before the joint state that triggers (the node takes
+        # the newest of each; its executor serves /joint_states first when several are waiting)
+        probe.spin_for(0.2 if key in ("map", "cloud") else 0.05)
     find = lambda: [b for b in box[n:] if b.header.stamp == want]  # noqa: E731
     probe.spin_until(find, 10.0, what)
     return find()[0]
@@ -179,7 +181,7 @@ def test_bad_inputs_give_invalid_outputs_not_crashes(perception_alone):
     n = len(scans)
     for key, msg in [("map", em), ("js", js1), ("js", js2), ("odom", od1), ("odom", od2)]:
         pubs[key].publish(msg)
-        probe.spin_for(0.05)
+        probe.spin_for(0.2 if key == "map" else 0.05)
     probe.spin_until(lambda: len([s for s in scans[n:] if s.header.stamp in (js1.header.stamp, js2.header.stamp)]) == 2,
                      10.0, "the scans of two joint states that came before their odometry")
     s1, s2 = [next(s for s in scans[n:] if s.header.stamp == j.header.stamp) for j in (js1, js2)]
