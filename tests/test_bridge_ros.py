@@ -1,5 +1,7 @@
 """The bridge as a separate process, started through the ament index as `ros2 run` would."""
 
+import signal
+
 import numpy as np
 import pytest
 from anymal_prior_msgs.msg import ElevationMap, FootContacts
@@ -198,6 +200,21 @@ def test_malformed_commands_are_rejected_and_the_robot_keeps_standing(realtime_b
     for reason in ("12 names but 11 positions", "missing", "unknown", "duplicate", "non-finite", "only position"):
         assert reason in out, f"no error logged for: {reason}\n{out}"
     assert "rejected 7" in out, out
+
+
+def test_sigterm_stops_the_bridge_in_order():
+    domain = unique_domain_id()
+    proc = Process("anymal_prior_sim", "bridge", bridge_args(mode="fast", terrain="flat", lidar_enabled=False), domain)
+    probe = Probe(domain)
+    try:
+        joints = probe.collect(JointState, "/joint_states")
+        probe.spin_until(lambda: joints, DISCOVERY, "the bridge's first /joint_states")
+        proc.proc.send_signal(signal.SIGTERM)  # what a process manager sends
+        assert proc.wait(30) == 0, proc.output()
+        assert "stopped at sim time" in proc.output()  # the shutdown path ran (an MP4 would be closed)
+    finally:
+        probe.close()
+        proc.stop()
 
 
 def test_bad_parameters_exit_with_a_message():

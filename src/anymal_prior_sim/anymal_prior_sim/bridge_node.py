@@ -11,6 +11,7 @@ Topics (frames per REP-105: odom -> base; stamps are simulation time, also publi
 from __future__ import annotations
 
 import array
+import signal
 import sys
 import threading
 import time
@@ -23,6 +24,7 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, PointCloud2
 
@@ -258,8 +260,18 @@ class SimBridge(Node):
             self.renderer.close()
 
 
+def _interrupt(signum: int, frame) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
+    # rclpy's own handler shuts the context down from its signal thread while the executor thread
+    # is inside a wait: about 1 in 30 Ctrl-C's then crashed with SIGSEGV (measured under load).
+    # Here Ctrl-C and SIGTERM only interrupt the main loop, which then stops the executor, joins
+    # its thread and shuts down in order (and an MP4 being written gets closed).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         node = SimBridge()
     except (ConfigError, ValueError) as e:
@@ -274,9 +286,11 @@ def main(args: list[str] | None = None) -> int:
         pass
     finally:
         node.close()
-        executor.shutdown(timeout_sec=2.0)
+        executor.shutdown(timeout_sec=5.0)  # wakes the executor thread's wait and ends its spin
         if getattr(node, "spinner", None) is not None:
             node.spinner.join(timeout=5.0)  # a thread left inside rcl_wait aborts the process at exit
+            if node.spinner.is_alive():
+                node.get_logger().error("the executor thread did not stop within 5 s")
         wall = time.monotonic() - getattr(node, "wall0", time.monotonic())
         rtf = (node.sim.time - getattr(node, "sim0", 0.0)) / wall if wall > 0 else float("nan")
         node.get_logger().info(f"stopped at sim time {node.sim.time:.3f} s after {wall:.3f} s wall "
