@@ -54,3 +54,29 @@ def test_replay_publishes_what_was_recorded(recorded):
         assert list(got[0].name) == list(R.JOINT_NAMES)
     finally:
         probe.close()
+
+
+def test_ctrl_c_keeps_every_message_received(tmp_path):
+    """A user stops `record_bag` with Ctrl-C right after the last message: the bag holds them all."""
+    domain = unique_domain_id()
+    bag = tmp_path / "ctrl_c"
+    probe = Probe(domain)
+    rec = None
+    try:
+        pub = probe.node.create_publisher(JointState, "/joint_states", 1000)  # reliable; keeps all 200 until acked
+        rec = Process("anymal_prior_sim", "record_bag", [str(bag), "--topics", "/joint_states"], domain)
+        probe.spin_until(lambda: pub.get_subscription_count() > 0, 30.0, "the recorder's subscription")
+        for i in range(200):
+            msg = JointState(name=list(R.JOINT_NAMES), position=[float(i)] * 12)
+            msg.header.stamp.sec = i
+            pub.publish(msg)
+        probe.spin_for(0.05)
+        out = rec.stop()  # SIGINT
+        assert rec.returncode == 0, out
+    finally:
+        probe.close()
+    with Reader(bag) as reader:
+        [conn] = reader.connections
+        store = typestore_for([conn.msgtype])
+        secs = [store.deserialize_cdr(raw, conn.msgtype).header.stamp.sec for _, _, raw in reader.messages()]
+    assert secs == list(range(200)), out

@@ -25,6 +25,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rclpy.init()
     node = Node("bag_player")
+    n = 0
     try:
         with Reader(args.bag) as reader:
             conns = [c for c in reader.connections if args.topics is None or c.topic in args.topics]
@@ -51,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
                 pubs[conn.id].publish(bytes(data))
                 n += 1
             node.get_logger().info(f"played {n} messages from {args.bag}")
+    except KeyboardInterrupt:
+        node.get_logger().info(f"interrupted after {n} messages")
+        return 130
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

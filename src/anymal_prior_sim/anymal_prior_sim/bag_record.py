@@ -17,6 +17,7 @@ import time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from .bag_io import bag_qos, import_msg_type, typestore_for
@@ -35,10 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--until-gone", action="store_true", help="stop once all recorded publishers are gone")
     args = ap.parse_args(argv)
 
-    rclpy.init()
+    # Ctrl-C and SIGTERM end the loop, which then closes the bag; rclpy's own handler would shut the
+    # context down under a spin and lose the messages still queued.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("bag_recorder")
     stop = {"flag": False}
-    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.update(flag=True))
     plugin = StoragePlugin.MCAP if args.storage == "mcap" else StoragePlugin.SQLITE3
     writer = Writer(args.output, version=9, storage_plugin=plugin)
     writer.open()
@@ -78,11 +82,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.duration and now - t0 > args.duration:
                 break
             if args.until_gone and counts and not any(node.count_publishers(t) for t in counts):
-                for _ in range(20):  # drain what is already delivered
-                    rclpy.spin_once(node, timeout_sec=0.01)
                 break
-    except KeyboardInterrupt:
-        pass
+        for _ in range(20):  # drain what is already delivered
+            rclpy.spin_once(node, timeout_sec=0.01)
     finally:
         writer.close()
         node.get_logger().info(f"wrote {args.output}: " + ", ".join(f"{t}: {n}" for t, n in sorted(counts.items())))
