@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 from anymal_prior_policy.extero_noise import ExteroNoise, ExteroNoiseConfig
-from anymal_prior_policy.foot_scan import UNKNOWN_FILL, RingPattern, foot_scan, sample_points, yaw_from_quat_wxyz
+from anymal_prior_policy.foot_scan import UNKNOWN_FILL, RingPattern, foot_scan, sample_points
 from anymal_prior_policy.map_builder import MapBuilder, MapBuilderConfig
 from anymal_prior_policy.sparse_lidar import SparseCone
 from anymal_prior_sim import robot as R
+from anymal_prior_sim.robot import yaw_from_quat_wxyz
 from anymal_prior_sim.sensors import ElevationMapSpec, GridMap
 from anymal_prior_sim.simulator import SimConfig, Simulator
 from anymal_prior_sim.terrain import TerrainParams, generate

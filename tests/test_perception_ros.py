@@ -7,9 +7,10 @@ from anymal_prior_msgs.srv import ResetRobot
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState, PointCloud2
 
-from anymal_prior_policy.foot_scan import RingPattern, foot_scan, yaw_from_quat_wxyz
+from anymal_prior_policy.foot_scan import RingPattern, foot_scan
 from anymal_prior_policy.sparse_lidar import SparseCone
 from anymal_prior_sim import robot as R
+from anymal_prior_sim.robot import yaw_from_quat_wxyz
 from anymal_prior_sim.ros_msgs import make_cloud, read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
 from ros_helpers import Probe, Process, bridge_args, unique_domain_id

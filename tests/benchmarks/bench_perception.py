@@ -15,7 +15,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from anymal_prior_policy.foot_scan import RingPattern, foot_scan, yaw_from_quat_wxyz  # noqa: E402
+from anymal_prior_policy.foot_scan import RingPattern, foot_scan  # noqa: E402
+from anymal_prior_sim.robot import yaw_from_quat_wxyz  # noqa: E402
 from anymal_prior_policy.map_builder import MapBuilder  # noqa: E402
 from anymal_prior_policy.sparse_lidar import SparseCone  # noqa: E402
 from anymal_prior_sim import robot as R  # noqa: E402

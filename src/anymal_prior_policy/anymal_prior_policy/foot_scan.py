@@ -14,8 +14,6 @@ from typing import Callable
 
 import numpy as np
 
-from anymal_prior_sim.robot import yaw_from_quat_wxyz  # noqa: F401  (re-exported for callers of this module)
-
 UNKNOWN_FILL = 0.0
 
 HeightSource = Callable[[np.ndarray], np.ndarray]  # world xy [..., 2] -> heights [...] (NaN = unknown)

@@ -39,7 +39,7 @@ from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
 
-from .foot_scan import RingPattern, foot_scan, yaw_from_quat_wxyz
+from .foot_scan import RingPattern, foot_scan
 from .map_builder import MapBuilder, MapBuilderConfig
 from .sparse_lidar import SparseCone
 
@@ -88,7 +88,7 @@ class Perception(Node):
             raise ConfigError(str(e)) from None
         self.warn = ThrottledLog(self)
         self.odoms: deque[Odometry] = deque(maxlen=20)
-        self.pending: deque[JointState] = deque()  # joint states waiting for their odometry
+        self.pending: deque[tuple[float, JointState]] = deque()  # joint states waiting for their odometry
         self.clouds: deque[tuple[float, np.ndarray, object]] = deque()  # clouds waiting to be mapped (lidar source)
         self.map: tuple[float, GridMap, object] | None = None  # (stamp [s], grid, stamp message)
         self.sparse: tuple[float, np.ndarray, str] | None = None  # (cloud stamp, ranges, problem or "")
@@ -111,27 +111,18 @@ class Perception(Node):
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
             return
         self.odoms.append(msg)
-        self._try_pending()
+        self._flush()
 
     def _nearest_odom(self, t: float) -> Odometry | None:
         return min(self.odoms, key=lambda o: abs(to_seconds(o.header.stamp) - t), default=None)
 
-    def _try_pending(self) -> None:
-        """Map the clouds, then process the joint states, that the newest odometry has caught up with."""
-        newest = to_seconds(self.odoms[-1].header.stamp) if self.odoms else -np.inf
-        while self.clouds and self.clouds[0][0] <= newest + 1e-9:
-            self._map_cloud(*self.clouds.popleft())
-        while self.pending and to_seconds(self.pending[0].header.stamp) <= newest + 1e-9:
-            self._process(self.pending.popleft())
-
-    def _release(self, t: float) -> None:
-        """Inputs whose odometry has not come by ``t`` + max_age_s go with the nearest there is."""
-        max_age = self.p["max_age_s"]
-        while self.clouds and (len(self.clouds) > MAX_PENDING or t - self.clouds[0][0] > max_age):
-            self._map_cloud(*self.clouds.popleft())
-        while self.pending and (len(self.pending) > MAX_PENDING or
-                                t - to_seconds(self.pending[0].header.stamp) > max_age):
-            self._process(self.pending.popleft())
+    def _flush(self, release_before: float = -np.inf) -> None:
+        """Map the clouds, then process the joint states, that the newest odometry has caught up with;
+        those older than ``release_before`` (or beyond MAX_PENDING) go with the nearest there is."""
+        newest = to_seconds(self.odoms[-1].header.stamp) + 1e-9 if self.odoms else -np.inf
+        for queue, handle in ((self.clouds, self._map_cloud), (self.pending, self._process)):
+            while queue and (queue[0][0] <= newest or queue[0][0] < release_before or len(queue) > MAX_PENDING):
+                handle(*queue.popleft())
 
     def _on_map(self, msg: ElevationMap) -> None:
         if self.builder is not None:
@@ -176,8 +167,7 @@ class Perception(Node):
         self.sparse = (t, self.cone.reduce(pts), "")
         if self.builder is not None:  # registered with the odometry of its own time: wait for it
             self.clouds.append((t, pts, msg.header.stamp))
-            self._release(t)
-            self._try_pending()
+            self._flush(release_before=t - self.p["max_age_s"])
 
     def _map_cloud(self, t: float, pts: np.ndarray, cloud_stamp) -> None:
         od = self._nearest_odom(t)
@@ -194,12 +184,11 @@ class Perception(Node):
         self.count += 1
         if (self.count - 1) % self.p["publish_every"]:
             return
-        self.pending.append(msg)
-        self._release(to_seconds(msg.header.stamp))
-        self._try_pending()
+        t = to_seconds(msg.header.stamp)
+        self.pending.append((t, msg))
+        self._flush(release_before=t - self.p["max_age_s"])
 
-    def _process(self, js: JointState) -> None:
-        t = to_seconds(js.header.stamp)
+    def _process(self, t: float, js: JointState) -> None:
         self.pub_scan.publish(self._foot_scan(js, t))
         self.pub_sparse.publish(self._sparse_msg(t))
 
@@ -229,7 +218,7 @@ class Perception(Node):
         pos, quat = pose_of(od)
         out.map_stamp = self.map[2]
         feet = R.foot_positions_world(pos, quat, q)
-        rel, unknown = foot_scan(self.map[1].height_at, self.pattern, feet, yaw_from_quat_wxyz(quat))
+        rel, unknown = foot_scan(self.map[1].height_at, self.pattern, feet, R.yaw_from_quat_wxyz(quat))
         out.heights = rel.astype(np.float32).ravel().tolist()
         out.foot_positions = [Point(x=float(f[0]), y=float(f[1]), z=float(f[2])) for f in feet]
         out.valid = bool(unknown <= self.p["max_unknown_fraction"])
