@@ -12,7 +12,9 @@ from anymal_prior_sim.params import ConfigError, Spec, load_ros_params, validate
 def test_shipped_bridge_yaml_is_valid():
     path = os.path.join(get_package_share_directory("anymal_prior_sim"), "config", "bridge.yaml")
     values = validate(load_ros_params(path, NODE_NAME), SCHEMA)
-    assert values["physics_rate_hz"] == 200.0 and values["mode"] in ("realtime", "fast", "lockstep")
+    assert values["mode"] in ("realtime", "fast", "lockstep") and values["terrain"] == "mixed"
+    # gains and rates are robot.Actuation / robot.Timing only: no second copy in the node's YAML
+    assert not {"kp", "kd", "physics_rate_hz", "control_decimation", "effort_limit"} & set(values)
 
 
 @pytest.mark.parametrize("key, value, match", [

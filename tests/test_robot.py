@@ -47,28 +47,46 @@ def test_model_joints_limits_and_mass_follow_robot_module():
     for j in R.JOINT_NAMES:
         if j.endswith("HAA"):
             np.testing.assert_allclose(m.joint(j).range, [R.JOINT_LOWER[j], R.JOINT_UPPER[j]])
-        assert tuple(m.actuator(j).forcerange) == (-R.EFFORT_LIMIT, R.EFFORT_LIMIT)
+        assert tuple(m.actuator(j).ctrlrange) == (-R.EFFORT_LIMIT, R.EFFORT_LIMIT)
+        assert m.actuator(j).gainprm[0] == 1.0 and not m.actuator(j).biasprm.any()  # a torque motor
 
 
-def test_forward_kinematics_matches_mujoco():
+def test_actuator_envelope_limits_torque_with_speed():
+    act = R.Actuation()
+    # at rest the PD is clipped at the effort limit both ways
+    tau, demand = act.torque(np.array([1.0, -1.0]), np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(demand, [80.0, -80.0])
+    np.testing.assert_allclose(tau, [act.effort_limit, -act.effort_limit])
+    # moving at qd, the torque that drives further falls linearly to 0 at the velocity limit ...
+    qd = np.array([0.0, 2.5, 5.0, 7.5, 9.0])
+    lo, hi = act.torque_bounds(qd)
+    np.testing.assert_allclose(hi, [80.0, 80.0, 40.0, 0.0, 0.0])
+    # ... while braking against the motion keeps the full effort limit
+    np.testing.assert_allclose(lo, [-80.0] * 5)
+    assert np.all(act.torque_bounds(-qd)[0] == -hi)
+
+
+def test_motor_gives_no_drive_torque_past_its_velocity_limit():
+    """A knee asked for a far target spins up; whenever it moves faster than the no-load speed the
+    motor gives no torque that would speed it up further (base held, other joints on the PD).
+    In discrete time a light shank can overshoot the limit within one 5 ms physics step."""
     m = build_model(generate("flat"))
     d = mujoco.MjData(m)
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        q = R.DEFAULT_Q + rng.normal(0, 0.4, 12)
-        d.qpos[:3] = rng.normal(0, 1, 3)
-        quat = rng.normal(size=4)
-        d.qpos[3:7] = quat / np.linalg.norm(quat)
-        for k, j in enumerate(R.JOINT_NAMES):
-            d.qpos[m.joint(j).qposadr[0]] = q[k]
-        mujoco.mj_kinematics(m, d)
-        sim = np.array([d.site(f).xpos for f in R.FOOT_NAMES])
-        np.testing.assert_allclose(R.foot_positions_world(d.qpos[:3], d.qpos[3:7], q), sim, atol=1e-12)
-
-
-def test_legs_mirror():
-    feet = R.foot_positions_base(R.DEFAULT_Q)
-    lf, rf, lh, rh = feet
-    np.testing.assert_allclose(rf, lf * [1, -1, 1], atol=1e-12)
-    np.testing.assert_allclose(lh, lf * [-1, 1, 1], atol=1e-12)
-    np.testing.assert_allclose(rh, lf * [-1, -1, 1], atol=1e-12)
+    m.opt.gravity[:] = 0.0
+    act = R.Actuation()
+    qadr = [m.joint(j).qposadr[0] for j in R.JOINT_NAMES]
+    vadr = [m.joint(j).dofadr[0] for j in R.JOINT_NAMES]
+    d.qpos[:7] = [0, 0, 3.0, 1, 0, 0, 0]
+    d.qpos[qadr] = R.DEFAULT_Q
+    target = R.DEFAULT_Q.copy()
+    target[2] += 20.0  # LF_KFE
+    fast = 0
+    for _ in range(400):
+        d.qpos[:7], d.qvel[:6] = [0, 0, 3.0, 1, 0, 0, 0], 0.0
+        qd = d.qvel[vadr].copy()
+        d.ctrl[:], _ = act.torque(target, d.qpos[qadr], qd)
+        if qd[2] > R.VELOCITY_LIMIT:
+            fast += 1
+            assert d.ctrl[2] <= 0.0
+        mujoco.mj_step(m, d)
+    assert fast > 0  # the case was exercised

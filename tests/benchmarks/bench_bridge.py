@@ -20,16 +20,21 @@ import mujoco
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.sensors import LidarPattern
 from anymal_prior_sim.simulator import SimConfig, Simulator
+from anymal_prior_sim.terrain import TERRAIN_NAMES
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from ros_helpers import bridge_args, ros2_run_path, ros_env  # noqa: E402
 
 
 def raw_steps_per_s(sim: Simulator, steps: int = 4000) -> float:
+    """mj_step of the same world with the robot standing: torques from the actuator model once per
+    control period (not every step, so that Python's per-step cost is not in the reference)."""
     m, d = sim.model, sim.data
-    d.ctrl[:] = R.DEFAULT_Q
+    act, dec = sim.config.actuation, sim.config.timing.decimation
     t0 = time.perf_counter()
-    for _ in range(steps):
+    for k in range(steps):
+        if k % dec == 0:
+            d.ctrl[sim._act], _ = act.torque(R.DEFAULT_Q, d.qpos[sim._qadr], d.qvel[sim._vadr])
         mujoco.mj_step(m, d)
     return steps / (time.perf_counter() - t0)
 
@@ -63,7 +68,8 @@ def bridge_rtf(terrain: str, seconds: float, **extra) -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--terrains", nargs="+", default=["flat", "stairs_up", "mixed"])
+    ap.add_argument("--terrains", nargs="+", default=list(TERRAIN_NAMES))
+    ap.add_argument("--caster", choices=("embree", "mujoco"), default="embree", help="LiDAR ray caster of the core runs")
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per bridge run")
     args = ap.parse_args()
     rate = 200.0
@@ -76,7 +82,7 @@ def main() -> int:
         raw = raw_steps_per_s(sim)
         print(f"{terrain:10s} {'raw mj_step':22s} {raw:9.0f} {raw / rate:7.1f} {1.0:6.2f}")
         for label, az in (("core, VLP-16 0.2 deg", 0.2), ("core, LiDAR 0.8 deg", 0.8)):
-            s = Simulator(SimConfig(terrain=terrain, lidar=LidarPattern(azimuth_resolution_deg=az)))
+            s = Simulator(SimConfig(terrain=terrain, lidar=LidarPattern(azimuth_resolution_deg=az), lidar_caster=args.caster))
             sps, cost = core_with_sensors(s)
             c = " / ".join(f"{cost[k] * 1e3:.1f}" for k in ("physics", "state", "lidar", "elevation_map"))
             print(f"{terrain:10s} {label:22s} {sps:9.0f} {sps / rate:7.1f} {sps / raw:6.2f}  {c}")
@@ -84,7 +90,8 @@ def main() -> int:
                              ("bridge, no LiDAR", {"lidar_enabled": False})):
             rtf = bridge_rtf(terrain, args.seconds, **extra)
             print(f"{terrain:10s} {label:22s} {rtf * rate:9.0f} {rtf:7.1f} {rtf * rate / raw:6.2f}")
-    print("aim: bridge with all sensors >= 1/3 of raw physics (column /raw >= 0.33)")
+    print("raw: mj_step of the standing robot, torques refreshed once per control period; the bridge runs the actuator model every step")
+    print("aim (issue 9): bridge with all sensors, fast mode, >= 0.15 of raw on every terrain (column /raw)")
     return 0
 
 

@@ -52,16 +52,34 @@ class SparseCone:
 
     def reduce(self, points: np.ndarray) -> np.ndarray:
         """Points [K, 3] relative to the LiDAR origin (base axes) -> ranges [size] (float32)."""
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        r = np.linalg.norm(p, axis=1)
-        keep = r >= self.min_range
-        p, r = p[keep], r[keep]
-        out = np.full(self.size, self.max_range)
+        return self.reduce_batch(np.asarray(points, dtype=np.float64).reshape(1, -1, 3))[0]
+
+    def reduce_batch(self, points: np.ndarray) -> np.ndarray:
+        """Clouds of N robots [N, K, 3] (NaN rows: no return) -> ranges [N, size] (float32).
+
+        The one binning rule: ``reduce`` is this for N = 1, and training's batched cone goes through
+        it too, so the node and training compute the same function of the same points."""
+        p = np.asarray(points, dtype=np.float64)
+        n, k = p.shape[0], p.shape[1]
+        flat = p.reshape(-1, 3)
+        r = np.sqrt(np.einsum("ij,ij->i", flat, flat))
+        keep = np.flatnonzero(r >= self.min_range)  # NaN rows compare False: no return
+        robot = keep // max(k, 1)
+        p, r = flat[keep], r[keep]
+        out = np.full(n * self.size, self.max_range)
         if len(r):
             az = np.arctan2(p[:, 1], p[:, 0])
             el = np.arcsin(np.clip(p[:, 2] / r, -1.0, 1.0))
             ia = np.clip(np.floor((az + np.pi) / (2 * np.pi) * self.num_azimuth).astype(np.int64), 0, self.num_azimuth - 1)
             ie = np.floor((el - self.elevation_edges[0]) / (self.elevation_edges[1] - self.elevation_edges[0])).astype(np.int64)
             ok = (ie >= 0) & (ie < self.num_elevation)
-            np.minimum.at(out, ia[ok] * self.num_elevation + ie[ok], np.minimum(r[ok], self.max_range))
-        return out.astype(np.float32)
+            np.minimum.at(out, robot[ok] * self.size + ia[ok] * self.num_elevation + ie[ok], np.minimum(r[ok], self.max_range))
+        return out.reshape(n, self.size).astype(np.float32)
+
+    def cast_batch(self, caster, origins: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """Training's sparse cone for N robots in one call: one ray per bin centre from each LiDAR
+        origin [N, 3] (world) with base orientation [N, 3, 3], cast on ``caster``
+        (``anymal_prior_sim.raycast.TerrainRaycaster``), then ``reduce_batch`` -> ranges [N, size]."""
+        world = self.directions @ np.swapaxes(rotations, -1, -2)               # [N, size, 3] (einsum: 4x slower)
+        t = caster.cast(np.asarray(origins)[:, None, :], world, self.max_range)  # [N, size], -1: none
+        return self.reduce_batch(self.directions[None] * np.where(t >= 0.0, t, np.nan)[..., None])

@@ -23,7 +23,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from .bag_io import bag_qos, import_msg_type, typestore_for
 
 DEFAULT_TOPICS = ["/clock", "/joint_states", "/imu/data", "/odom", "/lidar/points", "/elevation_map",
-                  "/foot_contacts", "/joint_targets"]
+                  "/foot_contacts", "/joint_targets", "/perception/foot_scan", "/perception/sparse_lidar",
+                  "/perception/elevation_map", "/policy/state", "/goal_pose", "/cmd_vel", "/policy/motion"]
 
 
 def main(argv: list[str] | None = None) -> int:

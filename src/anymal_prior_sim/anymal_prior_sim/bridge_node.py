@@ -41,13 +41,9 @@ NODE_NAME = "anymal_prior_sim_bridge"
 
 SCHEMA: dict[str, Spec] = {
     "mode": Spec(str, choices=("realtime", "fast", "lockstep")),
-    "physics_rate_hz": Spec(float, 100.0, 1000.0),
-    "control_decimation": Spec(int, 1, 50),
     "terrain": Spec(str, choices=TERRAIN_NAMES),
     "difficulty": Spec(float, 0.0, 1.0),
     "seed": Spec(int, 0, 2**31 - 1),
-    "kp": Spec(float, 0.0, 1000.0),
-    "kd": Spec(float, 0.0, 100.0),
     "command_timeout_s": Spec(float, 0.0, 3600.0),
     "lidar_enabled": Spec(bool),
     "lidar_rate_hz": Spec(float, 0.1, 100.0),
@@ -84,7 +80,7 @@ class SimBridge(Node):
         super().__init__(NODE_NAME)
         p = declare_validated(self, "anymal_prior_sim", "bridge.yaml", SCHEMA)
         self.p = p
-        timing = R.Timing(physics_dt=1.0 / p["physics_rate_hz"], decimation=p["control_decimation"])
+        timing = R.Timing()  # rates, gains and limits: robot.Timing / robot.Actuation, as in training
         control_rate = 1.0 / timing.control_dt
         self.lidar_every = _period(control_rate, p["lidar_rate_hz"], "lidar_rate_hz")
         self.map_every = _period(control_rate, p["elevation_map_rate_hz"], "elevation_map_rate_hz")
@@ -93,7 +89,7 @@ class SimBridge(Node):
             raise ConfigError("parameter 'elevation_map_size_m': expected a multiple of elevation_map_resolution_m")
         self.sim = Simulator(SimConfig(
             terrain=p["terrain"], difficulty=p["difficulty"], seed=p["seed"], timing=timing,
-            actuation=R.Actuation(kp=p["kp"], kd=p["kd"]),
+            actuation=R.Actuation(),
             lidar=LidarPattern(azimuth_resolution_deg=p["lidar_azimuth_resolution_deg"]),
             elevation=spec, elevation_noise_std=p["elevation_map_noise_std_m"]))
         self.gate = CommandGate(p["command_timeout_s"])
@@ -121,7 +117,7 @@ class SimBridge(Node):
             self.renderer, self.video = SceneRenderer(self.sim.model, 640, 360), VideoWriter(p["video_path"], p["video_fps"])
             self.video_every = max(1, int(round(control_rate / p["video_fps"])))
         self.get_logger().info(
-            f"{p['mode']} at {p['physics_rate_hz']:g} Hz physics / {control_rate:g} Hz control on "
+            f"{p['mode']} at {1.0 / timing.physics_dt:g} Hz physics / {control_rate:g} Hz control on "
             f"'{p['terrain']}' (difficulty {p['difficulty']:g}, seed {p['seed']}); joints {', '.join(R.JOINT_NAMES)}")
 
     # --- callbacks: convert and hand over --------------------------------------------------

@@ -85,9 +85,11 @@ def robot_xml(actuation: R.Actuation) -> tuple[str, str, str]:
       <geom name="lidar_housing" type="cylinder" size="0.05 0.035" pos="{_v(R.LIDAR_IN_BASE - [0, 0, 0.04])}" {_ROBOT_GEOM} rgba="0.2 0.2 0.2 1"/>
       {"".join(_leg_xml(leg) for leg in R.LEG_NAMES)}
     </body>"""
+    # Torque motors: the PD and the torque-speed envelope are computed by ``robot.Actuation`` every
+    # physics step (simulator and training backend alike); MuJoCo only applies the torque.
     act = "".join(
-        f'<position name="{j}" joint="{j}" kp="{actuation.kp}" kv="{actuation.kd}" '
-        f'forcelimited="true" forcerange="{-actuation.effort_limit} {actuation.effort_limit}"/>'
+        f'<motor name="{j}" joint="{j}" ctrllimited="true" '
+        f'ctrlrange="{-actuation.effort_limit} {actuation.effort_limit}"/>'
         for j in R.JOINT_NAMES
     )
     sens = ('<gyro name="imu_gyro" site="imu"/><accelerometer name="imu_acc" site="imu"/>'

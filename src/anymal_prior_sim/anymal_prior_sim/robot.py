@@ -73,14 +73,47 @@ EFFORT_LIMIT = 80.0  # [N m], every joint
 VELOCITY_LIMIT = 7.5  # [rad/s], conservative end of the published 7.5-8.5
 
 
+SATURATION_EFFORT = 120.0  # [N m] DC-motor stall torque of the torque-speed line (Isaac Lab's ANYdrive 3 figure)
+
+
 @dataclass(frozen=True)
 class Actuation:
-    """PD position actuation shared by the bridge and training: tau = kp (q* - q) - kd qdot, clipped."""
+    """The one actuator model, used by the bridge and by training: PD on position targets, then a
+    DC-motor torque-speed envelope (Isaac Lab's ``DCMotorCfg`` form, ANYdrive 3 figures).
+
+    The envelope is why the robot cannot follow references faster than ``velocity_limit``: torque in
+    the direction of motion falls linearly from ``saturation_effort`` at rest to 0 at the limit, and is
+    never more than ``effort_limit``. Without it a PD with a flat 80 N m clip accepted 18 rad/s references.
+    Gains, limits and the action scale live here only; configs and manifests copy them from here.
+    """
 
     kp: float = 80.0
     kd: float = 2.0
     effort_limit: float = EFFORT_LIMIT
+    saturation_effort: float = SATURATION_EFFORT
+    velocity_limit: float = VELOCITY_LIMIT
     action_scale: float = 0.5  # policy action -> joint offset [rad] around DEFAULT_JOINT_POS
+
+    def pd_torque(self, q_target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """What the PD asks for, before the motor's limits (the torque-limits reward reads this)."""
+        return self.kp * (q_target - q) - self.kd * qd
+
+    def torque_bounds(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) torque the motor can give at joint velocity ``qd``."""
+        hi = np.clip(self.saturation_effort * (1.0 - qd / self.velocity_limit), 0.0, self.effort_limit)
+        lo = np.clip(self.saturation_effort * (-1.0 - qd / self.velocity_limit), -self.effort_limit, 0.0)
+        return lo, hi
+
+    def torque(self, q_target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(applied torque, PD demand) for arrays of any matching shape."""
+        demand = self.pd_torque(q_target, q, qd)
+        lo, hi = self.torque_bounds(qd)
+        return np.clip(demand, lo, hi), demand
+
+    def manifest(self) -> dict:
+        return {"model": "pd+dc_motor", "kp": self.kp, "kd": self.kd, "effort_limit": self.effort_limit,
+                "saturation_effort": self.saturation_effort, "velocity_limit": self.velocity_limit,
+                "action_scale": self.action_scale}
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from functools import cached_property
 import mujoco
 import numpy as np
 
-from .mjcf import RAY_GEOMGROUP
+from .raycast import TerrainRaycaster, mujoco_cast
 from .terrain import Terrain
 
 
@@ -54,51 +54,51 @@ class LidarPattern:
 
 
 class LidarCaster:
-    """Casts a pattern from a site with ``mj_multiRay``, seeing terrain only (the robot's group excluded).
+    """Casts a pattern from a site against the terrain only (the robot never sees itself).
 
-    A full VLP-16 scan is 28,800 rays and costs more than a second of physics; ``mj_multiRay``
-    releases the GIL, so the rays are split over ``threads`` threads (measured ~1.8x on 2 cores,
-    bit-identical to one call). When the sensor is above ``terrain_top`` (the highest terrain point),
-    rays that point up cannot hit anything and are not cast: exact, and half the cost there.
+    ``caster="embree"`` (the default) uses ``raycast.TerrainRaycaster``; ``"mujoco"`` is the
+    ``mj_multiRay`` reference, split over ``threads`` threads (it releases the GIL) and skipping
+    upward rays when the sensor is above ``terrain_top`` (exact). Both give the same hits and
+    distances to a few micrometres (``tests/test_raycast.py``). Hits beyond ``max_range`` are misses
+    (``mj_multiRay`` returns them; its cutoff only culls geoms).
     """
 
     def __init__(self, model: mujoco.MjModel, site: str, pattern: LidarPattern, threads: int = 2,
-                 terrain_top: float = np.inf):
-        self.model, self.pattern, self.terrain_top = model, pattern, terrain_top
+                 terrain_top: float = np.inf, caster: str = "embree"):
+        if caster not in ("embree", "mujoco"):
+            raise ValueError(f"LiDAR caster: expected 'embree' or 'mujoco', got {caster!r}")
+        self.model, self.pattern, self.terrain_top, self.caster = model, pattern, terrain_top, caster
         self.site_id = model.site(site).id
         n = pattern.num_rays
         self._dist = np.empty(n)
-        self._geom = np.empty(n, dtype=np.int32)
         self._vec = np.empty((n, 3))
         self._threads = max(1, threads)
-        self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 else None
+        self._embree = TerrainRaycaster(model, threads) if caster == "embree" else None
+        self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 and caster == "mujoco" else None
 
-    def _cast(self, data: mujoco.MjData, vec: np.ndarray, geom: np.ndarray, dist: np.ndarray) -> None:
-        mujoco.mj_multiRay(self.model, data, data.site_xpos[self.site_id], vec.reshape(-1), RAY_GEOMGROUP,
-                           1, -1, geom, dist, None, len(vec), self.pattern.max_range)
+    def _cast_mujoco(self, data: mujoco.MjData) -> None:
+        origin = data.site_xpos[self.site_id]
+        if origin[2] > self.terrain_top:
+            idx = np.flatnonzero(self._vec[:, 2] < 0.0)
+        else:
+            idx = np.arange(len(self._vec))
+        bounds = np.linspace(0, len(idx), self._threads + 1).astype(int)
+        parts = [idx[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        cast = lambda ids: mujoco_cast(self.model, data, origin, self._vec[ids], self.pattern.max_range)[0]  # noqa: E731
+        results = list(self._pool.map(cast, parts)) if self._pool is not None and len(parts) > 1 else [cast(p) for p in parts]
+        self._dist.fill(-1.0)
+        for ids, dist in zip(parts, results):
+            self._dist[ids] = dist
 
     def scan(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Returns (points in the sensor frame [K, 3] float32, ring index [K]) of the rays that hit."""
         rot = data.site_xmat[self.site_id].reshape(3, 3)
         np.matmul(self.pattern.directions, rot.T, out=self._vec)
-        if data.site_xpos[self.site_id][2] > self.terrain_top:
-            idx = np.flatnonzero(self._vec[:, 2] < 0.0)
-            vec = np.ascontiguousarray(self._vec[idx])
-            geom, dist = np.full(len(idx), -1, dtype=np.int32), np.full(len(idx), -1.0)
+        if self._embree is not None:
+            self._dist[:] = self._embree.cast(data.site_xpos[self.site_id], self._vec, self.pattern.max_range)
         else:
-            idx, vec, geom, dist = None, self._vec, self._geom, self._dist
-        bounds = np.linspace(0, len(vec), self._threads + 1).astype(int)
-        parts = [(vec[a:b], geom[a:b], dist[a:b]) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-        if self._pool is None or len(parts) < 2:
-            for p in parts:
-                self._cast(data, *p)
-        else:
-            list(self._pool.map(lambda p: self._cast(data, *p), parts))
-        if idx is not None:
-            self._geom.fill(-1)
-            self._dist.fill(-1.0)
-            self._geom[idx], self._dist[idx] = geom, dist
-        hit = (self._geom >= 0) & (self._dist >= self.pattern.min_range)
+            self._cast_mujoco(data)
+        hit = (self._dist >= self.pattern.min_range) & (self._dist <= self.pattern.max_range)
         pts = self.pattern.directions[hit] * self._dist[hit, None]
         return pts.astype(np.float32), self.pattern.rings[hit]
 

@@ -29,6 +29,7 @@ class SimConfig:
     lidar: LidarPattern = field(default_factory=LidarPattern)
     elevation: ElevationMapSpec = field(default_factory=ElevationMapSpec)
     elevation_noise_std: float = 0.0
+    lidar_caster: str = "embree"  # or "mujoco": mj_multiRay, the reference
     terrain_params: TerrainParams = field(default_factory=TerrainParams)
 
 
@@ -63,7 +64,8 @@ class Simulator:
         self._foot_touch = np.array([m.sensor(f"{leg}_FOOT_touch").adr[0] for leg in R.LEG_NAMES])
         self._rot9 = np.zeros(9)
         self._imu = {k: (m.sensor(f"imu_{k}").adr[0], m.sensor(f"imu_{k}").dim[0]) for k in ("gyro", "acc", "quat")}
-        self.lidar = LidarCaster(m, "lidar", self.config.lidar, terrain_top=float(max(terrain.cells.max(), terrain.verts.max())))
+        self.lidar = LidarCaster(m, "lidar", self.config.lidar, terrain_top=float(max(terrain.cells.max(), terrain.verts.max())),
+                                 caster=self.config.lidar_caster)
         self.data.time = now
         self.reset()
 
@@ -84,17 +86,20 @@ class Simulator:
         d.qpos[:3] = (x, y, ground + R.DEFAULT_BASE_HEIGHT)
         d.qpos[3:7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
         d.qpos[self._qadr] = R.DEFAULT_Q
-        d.ctrl[self._act] = R.DEFAULT_Q
+        self._q_target = R.DEFAULT_Q.copy()
+        d.ctrl[self._act] = 0.0
         mujoco.mj_forward(m, d)
 
     # --- actuation -----------------------------------------------------------------------
     def set_joint_targets(self, q_target: np.ndarray) -> None:
         """Position targets [12] in JOINT_NAMES order (already validated by the caller)."""
-        self.data.ctrl[self._act] = q_target
+        self._q_target = np.array(q_target, dtype=np.float64)
 
     def step_control(self) -> None:
+        d, act = self.data, self.config.actuation
         for _ in range(self.config.timing.decimation):
-            mujoco.mj_step(self.model, self.data)
+            d.ctrl[self._act], _ = act.torque(self._q_target, d.qpos[self._qadr], d.qvel[self._vadr])
+            mujoco.mj_step(self.model, d)
 
     @property
     def time(self) -> float:

@@ -2,14 +2,11 @@
 # package share, and `--ros-args --params-file X.yaml` or `-p key:=value` override single keys.
 anymal_prior_sim_bridge:
   ros__parameters:
+    # physics 200 Hz, control 50 Hz, PD gains and motor limits: robot.Timing / robot.Actuation (shared with training)
     mode: realtime                 # realtime | fast (as fast as possible) | lockstep (one control period per command)
-    physics_rate_hz: 200.0         # MuJoCo step rate
-    control_decimation: 4          # physics steps per control period -> 50 Hz state publishing
     terrain: mixed                 # flat, stairs_up, stairs_down, slope_up, slope_down, boxes, boxes_obstacles, obstacles, mixed, curriculum
     difficulty: 0.5                # 0 .. 1
     seed: 0
-    kp: 80.0                       # [N m / rad] PD stiffness (shared with training)
-    kd: 2.0                        # [N m s / rad] PD damping
     command_timeout_s: 0.5         # [s sim time] no valid target this long -> hold default stance
     lidar_enabled: true
     lidar_rate_hz: 10.0            # must divide the control rate

@@ -1,0 +1,110 @@
+"""Terrain ray casting on Embree (open3d's ``RaycastingScene``), and MuJoCo's ``mj_multiRay`` as the
+reference it is tested against.
+
+The scene is made from the compiled model, not from the terrain generator, so it holds exactly what
+``mj_multiRay`` sees with ``RAY_GEOMGROUP``: the ground plane (two triangles of the plane's size),
+every terrain box (12 triangles at its world pose) and the ray-only meshes of the slopes; robot
+geoms are in another group and never in it. MuJoCo tests every box against every ray (the mixed
+course has ~870 geoms), Embree walks a BVH, which is why it is 4-70x faster here
+(``tests/benchmarks/bench_raycast.py``).
+
+Distances are float32 inside Embree: a few micrometres at LiDAR ranges.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .mjcf import RAY_GEOMGROUP
+
+_BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
+# two triangles per face, outward winding (Embree hits both sides; winding only matters for normals)
+_BOX_TRIS = np.array([
+    [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5],  # -x, +x
+    [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],  # -y, +y
+    [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],  # -z, +z
+], dtype=np.int64)
+
+
+def ray_geoms(model: mujoco.MjModel) -> np.ndarray:
+    """Ids of the geoms ``mj_multiRay`` tests with ``RAY_GEOMGROUP`` (world-fixed terrain only)."""
+    groups = np.flatnonzero(RAY_GEOMGROUP)
+    ids = np.flatnonzero(np.isin(model.geom_group, groups))
+    moving = ids[model.geom_bodyid[ids] != 0]
+    if len(moving):
+        raise ValueError(f"ray-cast geoms must be fixed to the world; geoms {moving.tolist()} are not")
+    return ids
+
+
+def terrain_triangles(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices [V, 3] float64, triangles [T, 3] int64) in the world frame of every ray-cast geom."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    verts, tris, n = [], [], 0
+    for g in ray_geoms(model):
+        pos, rot = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+        kind, size = model.geom_type[g], model.geom_size[g]
+        if kind == mujoco.mjtGeom.mjGEOM_BOX:
+            local, faces = _BOX_CORNERS * size, _BOX_TRIS
+        elif kind == mujoco.mjtGeom.mjGEOM_PLANE:
+            hx, hy = size[0], size[1]
+            if hx <= 0 or hy <= 0:
+                raise ValueError(f"geom {g}: an infinite plane cannot be ray-cast on Embree; give it a size")
+            local = np.array([[-hx, -hy, 0], [hx, -hy, 0], [hx, hy, 0], [-hx, hy, 0]], dtype=np.float64)
+            faces = np.array([[0, 1, 2], [0, 2, 3]])
+        elif kind == mujoco.mjtGeom.mjGEOM_MESH:
+            m = model.geom_dataid[g]
+            v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
+            f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
+            local = model.mesh_vert[v0 : v0 + nv].astype(np.float64)
+            faces = model.mesh_face[f0 : f0 + nf].astype(np.int64)
+        else:
+            raise ValueError(f"geom {g} ({mujoco.mjtGeom(kind).name}) is ray-cast but has no triangle form here")
+        verts.append(local @ rot.T + pos)
+        tris.append(faces + n)
+        n += len(local)
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    return np.concatenate(verts), np.concatenate(tris)
+
+
+class TerrainRaycaster:
+    """First hits of rays against the terrain of one compiled model; rebuild it when the model changes.
+
+    ``cast`` takes any number of rays (one LiDAR scan, or a sparse cone for N robots in one call) and
+    returns distances with -1 for a miss or a hit beyond ``max_range``, as ``mj_multiRay`` does.
+    """
+
+    def __init__(self, model: mujoco.MjModel, threads: int = 0):
+        import open3d as o3d  # heavy import, only where rays are cast
+
+        self._o3d = o3d
+        self.threads = threads
+        verts, tris = terrain_triangles(model)
+        self.num_triangles = len(tris)
+        self.scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
+        if len(tris):
+            self.scene.add_triangles(o3d.core.Tensor(verts.astype(np.float32)),
+                                     o3d.core.Tensor(tris.astype(np.uint32)))
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray, max_range: float = np.inf) -> np.ndarray:
+        """origins [..., 3] (broadcast against) unit directions [..., 3] -> distance [...] (float64, -1: none)."""
+        o, d = np.broadcast_arrays(np.asarray(origins, dtype=np.float32), np.asarray(directions, dtype=np.float32))
+        shape = o.shape[:-1]
+        rays = np.empty((int(np.prod(shape)), 6), dtype=np.float32)
+        rays[:, :3], rays[:, 3:] = o.reshape(-1, 3), d.reshape(-1, 3)
+        hit = self.scene.cast_rays(self._o3d.core.Tensor.from_numpy(rays), nthreads=self.threads)
+        t = hit["t_hit"].numpy().astype(np.float64)
+        t[~np.isfinite(t) | (t > max_range)] = -1.0
+        return t.reshape(shape)
+
+
+def mujoco_cast(model: mujoco.MjModel, data: mujoco.MjData, origin: np.ndarray, directions: np.ndarray,
+                max_range: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """The reference: ``mj_multiRay`` from one origin, terrain groups only -> (distance [K] (-1: none), geom [K])."""
+    d = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
+    dist, geom = np.full(len(d), -1.0), np.full(len(d), -1, dtype=np.int32)
+    mujoco.mj_multiRay(model, data, np.asarray(origin, dtype=np.float64), d.reshape(-1), RAY_GEOMGROUP, 1, -1,
+                       geom, dist, None, len(d), max_range if np.isfinite(max_range) else 1e10)
+    return dist, geom

@@ -1,0 +1,78 @@
+"""Benchmark: one full VLP-16 scan (28,800 rays) per terrain, Embree vs mj_multiRay, 1 and 2 threads;
+and training's batched sparse cone (N robots x 288 rays in one call).
+
+Run: source scripts/env.sh && python tests/benchmarks/bench_raycast.py [--robots 512] [--repeats 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import mujoco
+import numpy as np
+
+from anymal_prior_policy.sparse_lidar import SparseCone
+from anymal_prior_sim.raycast import TerrainRaycaster
+from anymal_prior_sim.sensors import LidarCaster, LidarPattern
+from anymal_prior_sim.simulator import SimConfig, Simulator
+from anymal_prior_sim.terrain import TERRAIN_NAMES
+
+
+def percentiles(fn, repeats: int) -> tuple[float, float]:
+    fn()
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return float(np.percentile(ts, 50) * 1e3), float(np.percentile(ts, 99) * 1e3)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--robots", type=int, default=512)
+    args = ap.parse_args()
+    pattern = LidarPattern()
+    print(f"full VLP-16 scan, {pattern.num_rays} rays from the spawn pose, p50 / p99 [ms]")
+    print(f"{'terrain':16s} {'mj_multiRay 1 thr':>18s} {'mj_multiRay 2 thr':>18s} {'Embree 1 thr':>14s} {'Embree 2 thr':>14s}")
+    for name in TERRAIN_NAMES:
+        sim = Simulator(SimConfig(terrain=name))
+        mujoco.mj_forward(sim.model, sim.data)
+        cols = []
+        for caster in ("mujoco", "embree"):
+            for threads in (1, 2):
+                lc = LidarCaster(sim.model, "lidar", pattern, threads=threads, caster=caster,
+                                 terrain_top=sim.lidar.terrain_top)
+                p50, p99 = percentiles(lambda: lc.scan(sim.data), args.repeats)
+                cols.append(f"{p50:7.2f} / {p99:7.2f}")
+        print(f"{name:16s} {cols[0]:>18s} {cols[1]:>18s} {cols[2]:>14s} {cols[3]:>14s}")
+    cone = SparseCone()
+    print(f"\nbatched sparse cone: {args.robots} robots x {cone.size} rays = {args.robots * cone.size} rays a call, "
+          "random poses on the course, p50 / p99 [ms] (cast only | cast + reduce_batch)")
+    rng = np.random.default_rng(0)
+    for name in ("flat", "mixed", "curriculum"):
+        sim = Simulator(SimConfig(terrain=name))
+        t = sim.terrain
+        x0, x1, y0, y1 = t.extent
+        xy = np.c_[rng.uniform(x0 + 1, x1 - 1, args.robots), rng.uniform(y0 + 1, y1 - 1, args.robots)]
+        origins = np.c_[xy, t.height_at(xy) + 0.76]
+        yaw = rng.uniform(-np.pi, np.pi, args.robots)
+        rots = np.zeros((args.robots, 3, 3))
+        rots[:, 0, 0], rots[:, 0, 1], rots[:, 1, 0], rots[:, 1, 1], rots[:, 2, 2] = np.cos(yaw), -np.sin(yaw), np.sin(yaw), np.cos(yaw), 1
+        world = cone.directions @ np.swapaxes(rots, -1, -2)
+        row = []
+        for threads in (1, 2):
+            rc = TerrainRaycaster(sim.model, threads)
+            a = percentiles(lambda: rc.cast(origins[:, None, :], world, cone.max_range), args.repeats)
+            b = percentiles(lambda: cone.cast_batch(rc, origins, rots), args.repeats)
+            row.append(f"{threads} thr: {a[0]:6.2f} / {a[1]:6.2f} | {b[0]:6.2f} / {b[1]:6.2f}")
+        print(f"{name:12s} " + "    ".join(row))
+    print("aim (issue 9): batched cone, 512 robots, under 5 ms on 2 threads")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,112 @@
+"""Embree terrain ray casting against the mj_multiRay reference: hits, misses, distances, rebuilds,
+and the batched sparse cone of training against the node's per-cloud reduction."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from anymal_prior_policy.sparse_lidar import SparseCone
+from anymal_prior_sim.mjcf import build_model
+from anymal_prior_sim.raycast import TerrainRaycaster, mujoco_cast, terrain_triangles
+from anymal_prior_sim.sensors import LidarCaster, LidarPattern
+from anymal_prior_sim.simulator import SimConfig, Simulator
+from anymal_prior_sim.terrain import TERRAIN_NAMES, generate
+
+PATTERN = LidarPattern(azimuth_resolution_deg=1.0)  # 5,760 rays: the full pattern's geometry, fewer azimuths
+
+
+def _poses(terrain, rng, k=3):
+    """LiDAR origins above the terrain and random headings (random, so no ray lies exactly on a box face)."""
+    x0, x1, y0, y1 = terrain.extent
+    xy = np.c_[rng.uniform(x0 + 1, x1 - 1, k), rng.uniform(y0 + 1, y1 - 1, k)]
+    xy[0] = terrain.spawn + rng.normal(0, 0.05, 2)
+    z = terrain.height_at(xy) + 0.76
+    yaw, pitch = rng.uniform(-np.pi, np.pi, k), rng.normal(0, 0.1, k)
+    return np.c_[xy, z], yaw, pitch
+
+
+def _rot(yaw, pitch):
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    return np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+
+
+@pytest.mark.parametrize("name", TERRAIN_NAMES)
+def test_embree_equals_mj_multiray_on_every_terrain(name):
+    terrain = generate(name, 0.8, seed=3)
+    model = build_model(terrain)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    caster = TerrainRaycaster(model, threads=1)
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    origins, yaws, pitches = _poses(terrain, rng)
+    for o, yaw, pitch in zip(origins, yaws, pitches):
+        dirs = PATTERN.directions @ _rot(yaw, pitch).T
+        ref, geom = mujoco_cast(model, data, o, dirs, PATTERN.max_range)
+        ref[ref > PATTERN.max_range] = -1.0  # mj_multiRay's cutoff only culls geoms
+        got = caster.cast(o, dirs, PATTERN.max_range)
+        assert ((ref >= 0) == (got >= 0)).all(), f"{name}: {int(((ref >= 0) != (got >= 0)).sum())} rays hit in one caster only"
+        assert (ref < 0).any() and (ref >= 0).any()  # both hits and misses were tested
+        hit = ref >= 0
+        np.testing.assert_allclose(got[hit], ref[hit], atol=1e-4, err_msg=name)
+
+
+def test_scene_holds_only_ray_geometry_and_refuses_what_it_cannot_cast():
+    terrain = generate("boxes", 0.5)
+    model = build_model(terrain)
+    verts, tris = terrain_triangles(model)
+    assert len(tris) == 2 + 12 * len(terrain.boxes)  # the plane and every box; no robot, no heightfield
+    # the robot's own geometry is never in the scene: a ray from inside the base hits the ground
+    caster = TerrainRaycaster(model)
+    assert caster.cast(np.array([0.0, 0.0, 0.6]), np.array([0.0, 0.0, -1.0]))[()] == pytest.approx(0.6, abs=1e-5)
+    xml_plane = '<mujoco><worldbody><geom type="plane" size="0 0 1"/></worldbody></mujoco>'
+    with pytest.raises(ValueError, match="infinite plane"):
+        TerrainRaycaster(mujoco.MjModel.from_xml_string(xml_plane))
+
+
+def test_lidar_caster_modes_agree_and_follow_set_terrain():
+    sim = Simulator(SimConfig(terrain="stairs_up", lidar=PATTERN))
+    ref = LidarCaster(sim.model, "lidar", PATTERN, caster="mujoco")
+    pts, rings = sim.lidar_scan()
+    pts_ref, rings_ref = ref.scan(sim.data)
+    np.testing.assert_array_equal(rings, rings_ref)
+    np.testing.assert_allclose(pts, pts_ref, atol=1e-4)
+    before = len(pts)
+    sim.set_terrain("obstacles", 1.0, 0)  # the service's path: the caster is rebuilt with the world
+    pts2, _ = sim.lidar_scan()
+    ref2 = LidarCaster(sim.model, "lidar", PATTERN, caster="mujoco").scan(sim.data)[0]
+    assert len(pts2) != before
+    np.testing.assert_allclose(pts2, ref2, atol=1e-4)
+    with pytest.raises(ValueError, match="expected 'embree' or 'mujoco'"):
+        LidarCaster(sim.model, "lidar", PATTERN, caster="optix")
+
+
+def test_batched_sparse_cone_is_the_nodes_reduction_of_the_same_rays():
+    terrain = generate("boxes_obstacles", 0.7, seed=1)
+    model = build_model(terrain)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    caster = TerrainRaycaster(model)
+    cone = SparseCone()
+    rng = np.random.default_rng(5)
+    origins, yaws, pitches = _poses(terrain, rng, k=16)
+    rots = np.stack([_rot(y, p) for y, p in zip(yaws, pitches)])
+    batch = cone.cast_batch(caster, origins, rots)
+    assert batch.shape == (16, cone.size) and batch.dtype == np.float32
+    for i in range(16):
+        # what the perception node does with a cloud of these rays, cast by the reference caster
+        dirs = cone.directions @ rots[i].T
+        dist, _ = mujoco_cast(model, data, origins[i], dirs, cone.max_range)
+        hit = (dist >= 0) & (dist <= cone.max_range)
+        want = cone.reduce(cone.directions[hit] * dist[hit, None])
+        np.testing.assert_allclose(batch[i], want, atol=1e-4)
+    assert (batch < cone.max_range).any() and (batch == cone.max_range).any()
+
+
+def test_reduce_batch_handles_empty_and_nan_rows():
+    cone = SparseCone()
+    pts = np.full((2, 5, 3), np.nan)
+    pts[1, 0] = [2.0, 0.0, 0.0]
+    out = cone.reduce_batch(pts)
+    assert (out[0] == cone.max_range).all()
+    assert np.sum(out[1] < cone.max_range) == 1 and out[1].min() == pytest.approx(2.0)
+    np.testing.assert_array_equal(out[1], cone.reduce(pts[1, :1]))
