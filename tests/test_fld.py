@@ -10,7 +10,7 @@ import torch
 from anymal_prior_sim.params import ConfigError
 from anymal_prior_training import config as cfgmod
 from anymal_prior_training.fld.evaluate import nearest_centroid_accuracy, per_frame
-from anymal_prior_training.fld.latent import LatentParams
+from anymal_prior_policy.latent import LatentParams
 from anymal_prior_training.fld.model import FLD, fft_params
 from anymal_prior_training.fld.train import SCHEMA, load_model, train
 from anymal_prior_training.motion import gaits

@@ -10,18 +10,25 @@ from anymal_prior_training.envs import rewards as RW
 from anymal_prior_training.envs.lowlevel_env import LowLevelEnv
 from anymal_prior_training.envs.motion_library import MotionLibrary
 from anymal_prior_training.fld.data import normalisation, resolve_channels
+from anymal_prior_policy.latent import LatentParams
 from anymal_prior_training.fld.model import FLD
 from anymal_prior_training.lowlevel import load_config, runner_config
 from anymal_prior_training.motion import gaits
 
 
 @pytest.fixture(scope="module")
-def library():
+def fld_and_ck():
     clips = [gaits.generate(g, 1.0, seconds=2.0) for g in ("walk", "trot")]
     ch = resolve_channels("paper")
     mean, std = normalisation(clips, ch)
     torch.manual_seed(0)
-    return MotionLibrary(clips, FLD(21, 31, 4, 8).eval(), {"channels": ch, "mean": mean, "std": std})
+    return FLD(21, 31, 4, 8).eval(), {"channels": ch, "mean": mean, "std": std, "clips": clips}
+
+
+@pytest.fixture(scope="module")
+def library(fld_and_ck):
+    fld, ck = fld_and_ck
+    return MotionLibrary(ck["clips"], fld, ck)
 
 
 @pytest.fixture()
@@ -58,6 +65,9 @@ def test_penalties_count_what_the_table_says():
     tau[0, 0] = 90.0
     s = _state(torque=tau)
     assert RW.torque_limits(s)[0] == pytest.approx(10.0) and RW.torque_limits(s)[1] == 0.0
+    # with the actuator model the applied torque never exceeds the limit: the term reads the PD demand
+    clipped = np.clip(tau, -80.0, 80.0)
+    assert RW.torque_limits(_state(torque=clipped, torque_demand=tau))[0] == pytest.approx(10.0)
     assert RW.torques(s)[0] == pytest.approx(8100.0)
     thigh = np.zeros((3, 4), bool)
     thigh[0, :2] = True
@@ -99,15 +109,68 @@ def test_paper_weights_are_the_default_config():
             p["clip_param"], p["schedule"]) == ([512, 256, 128], 48, 0.002, 0.95, 0.99, 0.01, 0.2, "adaptive")
 
 
-def test_reset_starts_on_the_reference_and_observations_follow_the_layout(env):
+def _encode_window(lib: MotionLibrary, fld: FLD, ck: dict, clip: int, frame: int) -> LatentParams:
+    """An independent encoding: the reference window centred on ``frame`` cut from the periodic clip
+    by hand, normalised and fed to the encoder (not through MotionLibrary's precomputation)."""
+    c = lib.clips[clip]
+    state = (c.state(ck["channels"])[:-1] - ck["mean"]) / ck["std"]  # one period (last frame = first)
+    idx = (frame - fld.h // 2 + np.arange(fld.h)) % len(state)
+    with torch.no_grad():
+        ph, f, a, b = fld.encode(torch.from_numpy(state[idx].T[None].astype(np.float32)))
+    return LatentParams(ph.numpy() % 1.0, f.numpy(), a.numpy(), b.numpy())
+
+
+def test_reset_starts_on_the_reference_and_observations_follow_the_layout(env, library, fld_and_ck):
+    fld, ck = fld_and_ck
     obs = env.get_observations()
     assert obs["policy"].shape == (8, env.policy_layout.size) and obs["critic"].shape == (8, env.critic_layout.size)
     sl = env.policy_layout.slices()
     ref = env.lib.reference(env.clip, env.frame)
     np.testing.assert_allclose(obs["policy"][:, sl["joint_pos"]].numpy(), ref["joint_pos"] - R.DEFAULT_Q, atol=1e-5)
-    np.testing.assert_allclose(obs["policy"][:, sl["latent"]].numpy(), env.lib.latent_obs(env.clip, env.frame), atol=1e-5)
+    per_frame = np.flatnonzero(~env.propagated)
+    assert len(per_frame) and env.propagated.any()  # the seed gives both kinds
+    for i in per_frame:
+        want = _encode_window(library, fld, ck, env.clip[i], env.frame[i]).observation(library.fab_mean, library.fab_std)
+        np.testing.assert_allclose(obs["policy"][i, sl["latent"]].numpy(), want[0], atol=1e-4)
     g = obs["policy"][:, sl["projected_gravity"]].numpy()
     np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-5)
+
+
+def test_propagated_latents_advance_by_f_dt_and_pick_the_matching_frame(library, fld_and_ck):
+    fld, ck = fld_and_ck
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=6)
+    cfg["env"].update(propagated_fraction=1.0, latent_noise_phase=0.0, latent_noise_fab=0.0, switch_interval_s=[0.0, 0.0])
+    env = LowLevelEnv(cfg, library, seed=3)
+    start = [_encode_window(library, fld, ck, env.clip[i], env.frame[i]) for i in range(6)]
+    steps = 10
+    for _ in range(steps):
+        env.step(torch.zeros(6, 12))
+    sl = env.policy_layout.slices()
+    obs = env.get_observations()["policy"][:, sl["latent"]].numpy()
+    for i in range(6):
+        if env.episode_length_buf[i] != steps:
+            continue  # fell and was reset: nothing to compare
+        want = start[i].advance(env.dt, steps)  # the documented propagation, held f, a, b
+        np.testing.assert_allclose(obs[i], want.observation(library.fab_mean, library.fab_std)[0], atol=1e-4)
+
+    # the reference is the frame whose encoded phase the latent names: ask for frame k's own phases
+    clip = np.array([0, 0, 1, 1])
+    k = np.array([3, 20, 7, 30])
+    lat = library.latent_at(clip, k)
+    guess = k + np.array([5, -6, 2, -8])
+    np.testing.assert_array_equal(library.match_phase(clip, guess, lat.phase, lat.amplitude), k)
+
+
+def test_motions_switch_mid_episode_without_a_reset(library):
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=8)
+    cfg["env"]["switch_interval_s"] = [0.1, 0.1]
+    env = LowLevelEnv(cfg, library, seed=2)
+    clips, switched = env.clip.copy(), False
+    for _ in range(30):
+        _, _, done, _ = env.step(torch.zeros(8, 12))
+        switched |= bool(((env.clip != clips) & ~done.numpy() & (env.episode_length_buf.numpy() > 5)).any())
+        clips = env.clip.copy()
+    assert switched
 
 
 def test_steps_auto_resets_and_reports_time_outs(env):

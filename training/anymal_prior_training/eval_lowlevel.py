@@ -1,11 +1,14 @@
-"""Evaluate an exported low-level policy on flat ground: each gait, and a transition sequence.
+"""Evaluate an exported low-level policy on flat ground: every library motion, with per-frame and
+with propagated latents, and a motion-switch sequence.
 
   python -m anymal_prior_training.eval_lowlevel --policy training/artifacts/lowlevel --out runs/eval_lowlevel
 
-Each gait's middle-speed clip is played for --seconds with the robot started on the reference, no
-pushes, friction 1, no payload; then one robot is commanded canter -> walk -> pace -> walk, switching
-the reference (not the robot) every --switch seconds. Writes joints_<gait>.png (actual vs reference),
-footfalls.png, transition.png and metrics.json (joint RMSE, base velocity error, falls per gait).
+Every clip is played for --seconds from its first frame with the robot started on the reference, no
+pushes, friction 1, no payload, no latent noise: once with the encoder's per-frame latent, once with
+the latent propagated from the encoded start (``anymal_prior_policy/latent.py``, what a runtime does).
+Writes coverage.png (achieved body-frame vx, vy and yaw rate against each motion's reference),
+joints_<motion>.png, transition.png and metrics.json: per motion and latent mode the reference and
+achieved twist (mean over the last seconds - 1 s), joint RMSE, base drift and falls.
 """
 
 from __future__ import annotations
@@ -22,126 +25,187 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from anymal_prior_policy.manifest import check_manifest, load_manifest  # noqa: E402
+from anymal_prior_policy.onnx_policy import OnnxPolicy  # noqa: E402
 from anymal_prior_sim import robot as R  # noqa: E402
 
 from . import config as cfgmod  # noqa: E402
-from .lowlevel import MANIFEST_FORMAT, load_config, make_env, make_library  # noqa: E402
+from .lowlevel import load_config, make_env, make_library, runtime_expectations  # noqa: E402
 
-TRANSITION = ("canter", "walk", "pace", "walk")
+TRANSITION = ("turn", "forward", "stand")  # motion kinds, commanded in turn without a reset
 
 
-def load_policy(folder: pathlib.Path, env) -> tuple[torch.jit.ScriptModule, dict]:
-    manifest = json.loads((folder / "manifest.json").read_text())
-    if manifest.get("format") != MANIFEST_FORMAT:
-        raise ValueError(f"{folder}: manifest format {manifest.get('format')}, expected {MANIFEST_FORMAT}")
-    if manifest["observation"] != env.policy_layout.manifest() or manifest["joint_names"] != list(R.JOINT_NAMES):
-        raise ValueError(f"{folder}: the policy's observation layout or joint order differs from this environment's")
-    return torch.jit.load(str(folder / manifest["policy_file"])), manifest
+def load_policy(folder: pathlib.Path, env) -> tuple[OnnxPolicy, dict]:
+    """The exported ONNX policy, after its manifest has been checked against this environment."""
+    manifest = load_manifest(folder)
+    check_manifest(manifest, runtime_expectations(env))
+    return OnnxPolicy(pathlib.Path(folder) / manifest["files"]["policy"]["path"]), manifest
 
 
 def run(env, policy, steps: int, switch: dict[int, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-    rec = {k: [] for k in ("q", "q_ref", "v", "v_ref", "contact", "fell", "clip")}
+    rec = {k: [] for k in ("q", "q_ref", "v", "w", "pos", "contact", "fell")}
     obs = env.get_observations()
     alive = np.ones(env.num_envs, bool)
     for t in range(steps):
         if switch and t in switch:
             env.set_reference(np.arange(env.num_envs), switch[t], np.zeros(env.num_envs, dtype=np.int64))
             obs = env.get_observations()
-        with torch.no_grad():
-            act = policy(obs["policy"])
+        act = torch.from_numpy(policy(obs["policy"].numpy()))
         obs, _, done, extras = env.step(act)
         fell = done.numpy() & ~extras["time_outs"].numpy()
         alive &= ~fell
-        ref = env.lib.reference(env.clip, env.frame)
         base = env._base(env.state)
         rec["q"].append(env.state["joint_pos"])
-        rec["q_ref"].append(ref["joint_pos"])
+        rec["q_ref"].append(env.lib.reference(env.clip, env.frame)["joint_pos"])
         rec["v"].append(base["lin_vel"])
-        rec["v_ref"].append(ref["lin_vel"])
+        rec["w"].append(base["ang_vel"][:, 2])
+        rec["pos"].append(env.state["qpos"][:, :2])
         rec["contact"].append(env.state["foot_force"] > 1.0)
         rec["fell"].append(~alive)
-        rec["clip"].append(env.clip.copy())
     return {k: np.array(v) for k, v in rec.items()}
+
+
+def eval_config(seconds: float) -> dict:
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml")
+    cfg["env"].update(push_max_vel=0.0, friction_range=[1.0, 1.0], payload_range=[0.0, 0.0], reset_yaw_range=0.0,
+                      episode_length_s=seconds + 1.0, switch_interval_s=[0.0, 0.0], latent_noise_phase=0.0,
+                      latent_noise_fab=0.0, propagated_fraction=0.0)
+    return cfg
 
 
 def evaluate(policy_dir: pathlib.Path, out: pathlib.Path, fld: pathlib.Path, data: str | None, seconds: float,
              switch_s: float) -> dict:
-    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel.yaml")
-    cfg["env"].update(push_max_vel=0.0, friction_range=[1.0, 1.0], payload_range=[0.0, 0.0], reset_yaw_range=0.0,
-                      episode_length_s=max(seconds, switch_s * len(TRANSITION)) + 1.0)
-    gaits = []
+    cfg = eval_config(max(seconds, switch_s * len(TRANSITION)))
     lib = make_library(fld, data)
-    for g in dict.fromkeys(lib.gaits):
-        idx = [i for i, gg in enumerate(lib.gaits) if gg == g]
-        gaits.append((g, idx[len(idx) // 2]))
-    env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=len(gaits))), fld, data, library=lib)
+    n = len(lib)
+    env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=2 * n)), fld, data, library=lib)
     policy, manifest = load_policy(policy_dir, env)
-    env.clip[:] = [c for _, c in gaits]
+    ids = np.arange(2 * n)
+    env.clip[:] = ids % n
     env.frame[:] = 0
-    env.reset_envs_to(np.arange(len(gaits)))
-    env.set_reference(np.arange(len(gaits)), env.clip.copy(), env.frame.copy())
+    env.reset_envs_to(ids)
+    env.set_reference(ids[:n], env.clip[:n].copy(), env.frame[:n].copy(), propagated=False)
+    env.set_reference(ids[n:], env.clip[n:].copy(), env.frame[n:].copy(), propagated=True)
     steps = int(round(seconds / env.dt))
     rec = run(env, policy, steps)
     out.mkdir(parents=True, exist_ok=True)
-    metrics = {"policy": str(policy_dir), "iteration": manifest.get("iteration"), "seconds": seconds,
-               "synthetic_motion_data": manifest.get("synthetic_motion_data"), "gaits": {}}
-    t = np.arange(steps) * env.dt
-    for k, (g, c) in enumerate(gaits):
+    settle = int(round(1.0 / env.dt))
+    metrics = {"policy": str(policy_dir), "iteration": manifest.get("training", {}).get("iteration"), "seconds": seconds,
+               "synthetic_motion_data": manifest.get("synthetic_motion_data"), "motions": {}}
+    for k in range(2 * n):
+        c = lib.clips[k % n]
+        mode = "per_frame" if k < n else "propagated"
         ok = ~rec["fell"][:, k]
         err = rec["q"][:, k] - rec["q_ref"][:, k]
-        verr = np.linalg.norm(rec["v"][:, k, :2] - rec["v_ref"][:, k, :2], axis=1)
-        metrics["gaits"][g] = {"clip": env.lib.names[c], "joint_rmse_rad": float(np.sqrt((err[ok] ** 2).mean())) if ok.any() else None,
-                               "velocity_error_mps": float(verr[ok].mean()) if ok.any() else None,
-                               "fell": bool(rec["fell"][-1, k]), "time_to_fall_s": float(t[np.argmax(~ok)]) if not ok.all() else None}
-        fig, axes = plt.subplots(4, 3, figsize=(14, 9), sharex=True)
-        for j, ax in enumerate(axes.ravel()):
-            ax.plot(t, rec["q_ref"][:, k, j], "k--", lw=1, label="reference")
-            ax.plot(t, rec["q"][:, k, j], "C0", lw=1, label="actual")
-            ax.set_title(R.JOINT_NAMES[j], fontsize=8)
-        axes[0, 0].legend(fontsize=7)
-        fig.suptitle(f"{g}: actual vs reference joint positions" + (" (SYNTHETIC reference)" if manifest.get("synthetic_motion_data") else ""))
-        fig.tight_layout()
-        fig.savefig(out / f"joints_{g}.png", dpi=70)
-        plt.close(fig)
-    fig, axes = plt.subplots(len(gaits), 1, figsize=(12, 1.6 * len(gaits)), sharex=True, squeeze=False)
-    for k, (g, _) in enumerate(gaits):
-        for f in range(4):
-            on = rec["contact"][:, k, f]
-            axes[k, 0].fill_between(t, f - 0.4, f + 0.4, where=on, step="mid", color=f"C{f}")
-        axes[k, 0].set_yticks(range(4), R.FOOT_NAMES, fontsize=7)
-        axes[k, 0].set_title(f"{g} footfalls (bars: stance)", fontsize=9)
-    axes[-1, 0].set_xlabel("time [s]")
+        late = slice(settle, None)
+        ref = [float(c.base_lin_vel[:, 0].mean()), float(c.base_lin_vel[:, 1].mean()), float(c.base_ang_vel[:, 2].mean())]
+        got = [float(rec["v"][late, k, 0].mean()), float(rec["v"][late, k, 1].mean()), float(rec["w"][late, k].mean())]
+        drift = float(np.linalg.norm(rec["pos"][-1, k] - rec["pos"][settle, k]) / max((steps - settle) * env.dt, 1e-9))
+        entry = metrics["motions"].setdefault(c.name, {"kind": (c.extra or {}).get("kind", ""), "gait": c.gait,
+                                                       "reference_twist": ref})
+        entry[mode] = {"twist": got, "joint_rmse_rad": float(np.sqrt((err[ok] ** 2).mean())) if ok.any() else None,
+                       "base_drift_mps": drift, "fell": bool(rec["fell"][-1, k])}
+    _coverage_plot(metrics, out / "coverage.png", manifest.get("synthetic_motion_data"))
+    t = np.arange(steps) * env.dt
+    for kind in ("forward", "turn", "stand"):
+        ks = [k for k in range(n) if (lib.clips[k].extra or {}).get("kind") == kind]
+        if ks:
+            _joint_plot(t, rec, ks[0], n + ks[0], out / f"joints_{lib.clips[ks[0]].name}.png", lib.clips[ks[0]].name)
+    metrics["transition"] = _transition(cfg, fld, data, lib, policy, switch_s, out)
+    metrics["summary"] = summarise(metrics)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    return metrics
+
+
+def summarise(m: dict) -> dict:
+    """The issue's targets, measured: turning both ways, standing drift, backward speed, walk/trot RMSE,
+    propagated vs per-frame RMSE, falls."""
+    rows = m["motions"].values()
+    out = {}
+    for mode in ("per_frame", "propagated"):
+        ok = [r for r in rows if r.get(mode) and not r[mode]["fell"]]
+        out[mode] = {
+            "falls": sum(bool(r[mode]["fell"]) for r in rows if r.get(mode)),
+            "max_yaw_rate_left": max([r[mode]["twist"][2] for r in ok], default=None),
+            "max_yaw_rate_right": min([r[mode]["twist"][2] for r in ok], default=None),
+            "max_backward_speed": -min([r[mode]["twist"][0] for r in ok], default=0.0),
+            "stand_drift_mps": [r[mode]["base_drift_mps"] for r in rows if r["kind"] == "stand"],
+            "forward_joint_rmse": {r["gait"]: r[mode]["joint_rmse_rad"] for r in ok if r["kind"] == "forward"},
+            "mean_joint_rmse": float(np.mean([r[mode]["joint_rmse_rad"] for r in ok])) if ok else None,
+        }
+    return out
+
+
+def _coverage_plot(m: dict, path: pathlib.Path, synthetic: bool) -> None:
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
+    for j, (ax, label) in enumerate(zip(axes, ("vx [m/s]", "vy [m/s]", "yaw rate [rad/s]"))):
+        for mode, marker, color in (("per_frame", "o", "C0"), ("propagated", "x", "C1")):
+            ref = [r["reference_twist"][j] for r in m["motions"].values() if r.get(mode)]
+            got = [r[mode]["twist"][j] for r in m["motions"].values() if r.get(mode)]
+            fell = [r[mode]["fell"] for r in m["motions"].values() if r.get(mode)]
+            ax.scatter(ref, got, marker=marker, color=color, label=f"{mode.replace('_', '-')} latent")
+            ax.scatter([a for a, f in zip(ref, fell) if f], [b for b, f in zip(got, fell) if f], s=120,
+                       facecolors="none", edgecolors="red")
+        lim = max(1e-3, max(abs(v) for r in m["motions"].values() for v in [r["reference_twist"][j]]) * 1.2)
+        ax.plot([-lim, lim], [-lim, lim], "k--", lw=0.8)
+        ax.set(xlabel=f"reference {label}", ylabel=f"achieved {label}")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("command coverage: achieved body-frame twist vs each library motion's reference (red rings: fell)"
+                 + (" (SYNTHETIC references)" if synthetic else ""))
     fig.tight_layout()
-    fig.savefig(out / "footfalls.png", dpi=70)
+    fig.savefig(path, dpi=75)
     plt.close(fig)
-    # transition sequence on one robot
-    env1 = make_env(dict(cfg, env=dict(cfg["env"], num_envs=1)), fld, data, library=lib)
-    clip_of = dict(gaits)
-    env1.clip[:] = clip_of[TRANSITION[0]]
-    env1.frame[:] = 0
-    env1.reset_envs_to(np.arange(1))
-    env1.set_reference(np.arange(1), env1.clip.copy(), env1.frame.copy())
-    every = int(round(switch_s / env1.dt))
-    sw = {i * every: np.array([clip_of[g]]) for i, g in enumerate(TRANSITION)}
-    tr = run(env1, policy, every * len(TRANSITION), sw)
-    tt = np.arange(len(tr["q"])) * env1.dt
+
+
+def _joint_plot(t, rec, k_frame: int, k_prop: int, path: pathlib.Path, name: str) -> None:
     fig, axes = plt.subplots(4, 3, figsize=(14, 9), sharex=True)
     for j, ax in enumerate(axes.ravel()):
-        ax.plot(tt, tr["q_ref"][:, 0, j], "k--", lw=1)
-        ax.plot(tt, tr["q"][:, 0, j], "C0", lw=1)
+        ax.plot(t, rec["q_ref"][:, k_frame, j], "k--", lw=1, label="reference")
+        ax.plot(t, rec["q"][:, k_frame, j], "C0", lw=1, label="per-frame latent")
+        ax.plot(t, rec["q"][:, k_prop, j], "C1", lw=1, label="propagated latent")
         ax.set_title(R.JOINT_NAMES[j], fontsize=8)
-        for i in range(1, len(TRANSITION)):
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{name}: actual vs reference joint positions")
+    fig.tight_layout()
+    fig.savefig(path, dpi=65)
+    plt.close(fig)
+
+
+def _transition(cfg, fld, data, lib, policy, switch_s: float, out: pathlib.Path) -> dict:
+    """turn -> walk forward -> stand on one robot with propagated latents, switching the command only."""
+    kinds = [(lib.clips[k].extra or {}).get("kind") for k in range(len(lib))]
+    walk_first = sorted(range(len(lib)), key=lambda k: lib.clips[k].gait != "walk")  # a walk where there is one
+    seq = [next((k for k in walk_first if kinds[k] == kind), None) for kind in TRANSITION]
+    if None in seq:
+        return {"skipped": f"the library lacks one of the kinds {TRANSITION}"}
+    env1 = make_env(dict(cfg, env=dict(cfg["env"], num_envs=1)), fld, data, library=lib)
+    env1.clip[:], env1.frame[:] = seq[0], 0
+    env1.reset_envs_to(np.arange(1))
+    every = int(round(switch_s / env1.dt))
+    sw = {i * every: np.array([c]) for i, c in enumerate(seq)}
+    env1.set_reference(np.arange(1), env1.clip.copy(), env1.frame.copy(), propagated=True)
+    orig = env1.set_reference
+    env1.set_reference = lambda ids, clip, frame, propagated=True: orig(ids, clip, frame, propagated)  # noqa: E731
+    tr = run(env1, policy, every * len(seq), sw)
+    tt = np.arange(len(tr["q"])) * env1.dt
+    fig, axes = plt.subplots(2, 1, figsize=(11, 5), sharex=True)
+    axes[0].plot(tt, tr["v"][:, 0, 0], label="vx")
+    axes[0].plot(tt, tr["v"][:, 0, 1], label="vy")
+    axes[0].plot(tt, tr["w"][:, 0], label="yaw rate")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(tt, tr["q"][:, 0] - tr["q_ref"][:, 0], lw=0.6)
+    axes[1].set(xlabel="time [s]", ylabel="joint error [rad]")
+    for i in range(1, len(seq)):
+        for ax in axes:
             ax.axvline(i * switch_s, color="grey", lw=0.5)
-    fig.suptitle("transition " + " -> ".join(TRANSITION) + ": actual (blue) vs reference (dashed)")
+    fig.suptitle(" -> ".join(lib.clips[c].name for c in seq) + " (propagated latents)", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "transition.png", dpi=70)
     plt.close(fig)
-    terr = tr["q"][:, 0] - tr["q_ref"][:, 0]
+    err = tr["q"][:, 0] - tr["q_ref"][:, 0]
     ok = ~tr["fell"][:, 0]
-    metrics["transition"] = {"sequence": list(TRANSITION), "fell": bool(tr["fell"][-1, 0]),
-                             "joint_rmse_rad": float(np.sqrt((terr[ok] ** 2).mean())) if ok.any() else None}
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
-    return metrics
+    return {"sequence": [lib.clips[c].name for c in seq], "fell": bool(tr["fell"][-1, 0]),
+            "joint_rmse_rad": float(np.sqrt((err[ok] ** 2).mean())) if ok.any() else None}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -152,14 +216,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--fld", default=str(DEFAULT_FLD))
     ap.add_argument("--data", default=None)
-    ap.add_argument("--seconds", type=float, default=6.0)
-    ap.add_argument("--switch", type=float, default=3.0)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--switch", type=float, default=4.0)
     args = ap.parse_args(argv)
     m = evaluate(pathlib.Path(args.policy), pathlib.Path(args.out), pathlib.Path(args.fld), args.data, args.seconds, args.switch)
-    for g, v in m["gaits"].items():
-        print(f"{g:8s} joint RMSE {v['joint_rmse_rad']} rad, velocity error {v['velocity_error_mps']} m/s, fell {v['fell']}")
-    print(f"transition {' -> '.join(m['transition']['sequence'])}: fell {m['transition']['fell']}, "
-          f"joint RMSE {m['transition']['joint_rmse_rad']}")
+    print(f"{'motion':52s} {'reference vx vy wz':>20s} | {'per-frame vx vy wz, RMSE, fell':>34s} | propagated")
+    for name, r in m["motions"].items():
+        cells = []
+        for mode in ("per_frame", "propagated"):
+            e = r[mode]
+            rm = f"{e['joint_rmse_rad']:.3f}" if e["joint_rmse_rad"] is not None else "  -  "
+            cells.append(f"{e['twist'][0]:+.2f} {e['twist'][1]:+.2f} {e['twist'][2]:+.2f} {rm} {'FELL' if e['fell'] else 'ok'}")
+        rt = r["reference_twist"]
+        print(f"{name:52s} {rt[0]:+.2f} {rt[1]:+.2f} {rt[2]:+.2f}   | {cells[0]:>34s} | {cells[1]}")
+    print(json.dumps(m["summary"], indent=1))
+    print(f"transition: {m['transition']}")
     return 0
 
 

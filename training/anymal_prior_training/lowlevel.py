@@ -12,7 +12,9 @@ iteration with its ETA; TensorBoard logs, checkpoints every ``save_interval`` it
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import pathlib
 import platform
 import subprocess
@@ -21,27 +23,31 @@ import sys
 import mujoco
 import numpy as np
 import torch
+import yaml
 
 from anymal_prior_sim import robot as R
+from anymal_prior_policy.manifest import LOWLEVEL_FORMAT, sha256
+from anymal_prior_policy.runtime import lowlevel_expectations
 from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
 
 from . import config as cfgmod
 from .envs.lowlevel_env import LowLevelEnv
 from .envs.motion_library import MotionLibrary
+from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT
 from .fld.train import load_clips, load_model
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parents[1] / "artifacts"
-DEFAULT_FLD = ARTIFACTS / "fld_synthetic_h31"
-MANIFEST_FORMAT = "anymal_prior.lowlevel_policy/1"
+DEFAULT_FLD = ARTIFACTS / "fld_steer_h51"
+MANIFEST_FORMAT = LOWLEVEL_FORMAT
 
 ENV_SCHEMA = {
     "num_envs": Spec(int, 1, 65536), "nthread": Spec(int, 0, 256), "episode_length_s": Spec(float, 0.1, 3600.0),
-    "physics_dt": Spec(float, 1e-4, 0.05), "decimation": Spec(int, 1, 100), "action_scale": Spec(float, 0.0, 10.0),
-    "clip_actions": Spec(float, 0.0, 1e6), "kp": Spec(float, 0.0, 1000.0), "kd": Spec(float, 0.0, 100.0),
-    "effort_limit": Spec(float, 0.0, 1000.0), "friction_range": Spec(list, 0.0, 10.0, item=float, min_len=2),
+    "clip_actions": Spec(float, 0.0, 1e6), "friction_range": Spec(list, 0.0, 10.0, item=float, min_len=2),
     "payload_range": Spec(list, -50.0, 50.0, item=float, min_len=2), "push_interval_s": Spec(float, 0.0, 3600.0),
     "push_max_vel": Spec(float, 0.0, 10.0), "min_base_height": Spec(float, 0.0, 2.0), "max_tilt": Spec(float, 0.0, 1.0),
-    "reset_yaw_range": Spec(float, 0.0, 3.1416),
+    "reset_yaw_range": Spec(float, 0.0, 3.1416), "propagated_fraction": Spec(float, 0.0, 1.0),
+    "latent_noise_phase": Spec(float, 0.0, 0.5), "latent_noise_fab": Spec(float, 0.0, 10.0),
+    "switch_interval_s": Spec(list, 0.0, 3600.0, item=float, min_len=2),
 }
 PPO_SCHEMA = {
     "hidden_dims": Spec(list, 1, 4096, item=int, min_len=1), "num_steps_per_env": Spec(int, 1, 10000),
@@ -52,13 +58,19 @@ PPO_SCHEMA = {
 }
 
 
-def load_config(path: str | pathlib.Path, num_envs: int | None = None) -> dict:
+def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides: list[str] = ()) -> dict:
     path = pathlib.Path(path)
     raw = read_yaml_mapping(path)
     if set(raw) != {"env", "rewards", "ppo"}:
         raise ConfigError(f"{path}: expected exactly the sections env, rewards, ppo")
     if num_envs is not None:
         raw["env"]["num_envs"] = num_envs
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        section, _, name = key.partition(".")
+        if not sep or section not in ("env", "ppo") or not name:
+            raise ConfigError(f"--set {item!r}: expected env.KEY=VALUE or ppo.KEY=VALUE")
+        raw[section][name] = yaml.safe_load(value)
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"), "rewards": raw["rewards"],
             "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
 
@@ -95,35 +107,67 @@ def git_commit() -> str:
         return "unknown"
 
 
+def clip_set_hash(clips) -> str:
+    """sha256 over every clip's name and joint trajectory: which reference data a policy saw."""
+    h = hashlib.sha256()
+    for c in clips:
+        h.update(c.name.encode())
+        h.update(np.ascontiguousarray(c.joint_pos, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def runtime_expectations(env: LowLevelEnv) -> dict:
+    """What a runtime built from this code must agree with, field by field (``check_manifest``):
+    the policy node's expectations plus this environment's FLD statistics."""
+    lib = env.lib
+    return {**lowlevel_expectations(lib.channels),
+            "fld": {"latent_channels": lib.channels, "fab_mean": lib.fab_mean.tolist(), "fab_std": lib.fab_std.tolist()}}
+
+
+def motion_table(lib: MotionLibrary) -> list[dict]:
+    """Per library motion: name, kind, reference twist and the encoded latent of its first frame, so
+    that a runtime forms latents (``anymal_prior_policy/latent.py``) from the manifest alone, without the FLD."""
+    out = []
+    for k, c in enumerate(lib.clips):
+        lat = lib.latent_at(np.array([k]), np.array([0]))
+        extra = c.extra or {}
+        out.append({"name": c.name, "gait": c.gait, "kind": extra.get("kind", ""),
+                    "twist": [float(c.base_lin_vel[:, 0].mean()), float(c.base_lin_vel[:, 1].mean()),
+                              float(c.base_ang_vel[:, 2].mean())],
+                    "start_latent": lat.command()[0].tolist(), "period_frames": int(lib.period[k])})
+    return out
+
+
 def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: pathlib.Path, data: str | None) -> dict:
-    """TorchScript policy + manifest (what the policy node checks before it runs anything)."""
+    """ONNX policy + manifest (what the policy node checks before it runs anything) + weights."""
     from rsl_rl.runners import OnPolicyRunner
 
     env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=2)), fld_dir, data)
     runner = OnPolicyRunner(env, runner_config(cfg), log_dir=None, device="cpu")
     infos = runner.load(str(checkpoint))
     out.mkdir(parents=True, exist_ok=True)
-    runner.export_policy_to_jit(str(out), "policy.pt")
+    runner.export_policy_to_onnx(str(out), "policy.onnx")
     lib = env.lib
+    rel = lambda f: os.path.relpath(pathlib.Path(f).resolve(), out.resolve())  # noqa: E731
+    files = {"policy": {"path": "policy.onnx", "sha256": sha256(out / "policy.onnx")},
+             "fld": {"path": rel(fld_dir / "fld.pt"), "sha256": sha256(fld_dir / "fld.pt")}}
     manifest = {
-        "format": MANIFEST_FORMAT,
-        "policy_file": "policy.pt",
-        "observation": env.policy_layout.manifest(),
-        "observation_size": env.policy_layout.size,
+        "format": LOWLEVEL_FORMAT,
+        "files": files,
+        **runtime_expectations(env),
         "action": {"size": 12, "meaning": "joint position offset around the default stance",
-                   "scale": cfg["env"]["action_scale"], "clip": cfg["env"]["clip_actions"]},
-        "joint_names": list(R.JOINT_NAMES),
-        "default_joint_pos": R.DEFAULT_Q.tolist(),
-        "rates": {"physics_hz": 1.0 / cfg["env"]["physics_dt"], "policy_hz": 1.0 / env.dt},
-        "actuation": {"kp": cfg["env"]["kp"], "kd": cfg["env"]["kd"], "effort_limit": cfg["env"]["effort_limit"]},
-        "fld": {"run": str(fld_dir), "latent_channels": lib.channels, "fab_mean": lib.fab_mean.tolist(),
-                "fab_std": lib.fab_std.tolist()},
-        "clips": [{"name": n, "gait": g} for n, g in zip(lib.names, lib.gaits)],
+                   "scale": env.actuation.action_scale, "clip": cfg["env"]["clip_actions"]},
+        "latent": {"phase_unit": PHASE_UNIT, "fields_per_channel": list(COMMAND_FIELDS),
+                   "channel_order": "FLD latent channels 0..C-1", "propagation": "phase += frequency * dt each policy "
+                   "step, frequency/amplitude/offset held; a new motion restarts from its start_latent (anymal_prior_policy/latent.py)",
+                   "observation": "per channel: sin(2 pi phase), cos(2 pi phase), (f, a, b - fab_mean) / fab_std"},
+        "motions": motion_table(lib),
+        "clip_set_sha256": clip_set_hash(lib.clips),
         "synthetic_motion_data": any(c.synthetic for c in lib.clips),
-        "checkpoint": str(checkpoint), "iteration": runner.current_learning_iteration, "infos": infos,
+        "training": {"config": cfg, "reward_table": cfg["rewards"], "iteration": runner.current_learning_iteration,
+                     "checkpoint": checkpoint.name, "commit": git_commit(), "infos": infos},
         "versions": {"python": platform.python_version(), "torch": torch.__version__, "mujoco": mujoco.__version__,
                      "numpy": np.__version__},
-        "training_commit": git_commit(),
     }
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
     # weights to resume training from, without the optimizer state (a third of the size)
@@ -146,16 +190,22 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--resume", default=None, help="checkpoint to continue from")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--threads", type=int, default=None, help="torch and physics threads (default: the config's nthread)")
+    t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override config values, e.g. ppo.num_learning_epochs=2 (checked like the file)")
     sub.choices["export"].add_argument("--checkpoint", required=True)
     args = ap.parse_args(argv)
-    cfg = load_config(args.config, getattr(args, "num_envs", None))
+    cfg = load_config(args.config, getattr(args, "num_envs", None), getattr(args, "set", []))
     if args.cmd == "export":
         m = export(pathlib.Path(args.checkpoint), pathlib.Path(args.out), cfg, pathlib.Path(args.fld), args.data)
-        print(f"exported iteration {m['iteration']} to {args.out}")
+        print(f"exported iteration {m['training']['iteration']} to {args.out}")
         return 0
     from rsl_rl.runners import OnPolicyRunner
 
     torch.manual_seed(args.seed)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+        cfg["env"]["nthread"] = args.threads
     env = make_env(cfg, pathlib.Path(args.fld), args.data, args.seed)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

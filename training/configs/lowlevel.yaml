@@ -7,13 +7,7 @@ env:
   num_envs: 256                # the paper: 4096 on a GPU; see README for the CPU scale
   nthread: 2
   episode_length_s: 20.0
-  physics_dt: 0.005            # 200 Hz, as the bridge
-  decimation: 4                # 50 Hz policy
-  action_scale: 0.5            # q* = default + 0.5 a
   clip_actions: 100.0
-  kp: 80.0
-  kd: 2.0
-  effort_limit: 80.0
   friction_range: [0.5, 1.25]
   payload_range: [-1.0, 5.0]   # [kg] on the base
   push_interval_s: 15.0
@@ -21,6 +15,11 @@ env:
   min_base_height: 0.25        # [m] terminate below
   max_tilt: 0.7                # terminate when tilted more than asin(0.7) = 44 deg (upside down too)
   reset_yaw_range: 3.14159
+  # gains, limits, rates and the action scale are robot.Actuation / robot.Timing (one definition)
+  propagated_fraction: 0.5     # episodes whose latent is propagated from an encoded start (fld/latent.py)
+  latent_noise_phase: 0.005    # [cycles] per step, propagated latents
+  latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
+  switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
 
 rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 1.0}        # 2 exp(-|v - v_ref|^2)

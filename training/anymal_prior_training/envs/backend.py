@@ -20,7 +20,7 @@ class PhysicsBackend(Protocol):
     num_envs: int
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None: ...
-    def step(self, ctrl: np.ndarray, substeps: int) -> None: ...
+    def step(self, q_target: np.ndarray, substeps: int) -> None: ...
     def read(self) -> dict[str, np.ndarray]: ...
     def set_friction(self, ids: np.ndarray, friction: np.ndarray) -> None: ...
     def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None: ...
@@ -29,8 +29,9 @@ class PhysicsBackend(Protocol):
 class MujocoBatchBackend:
     """``nsim`` copies of one model stepped in C threads; state read through live bound arrays."""
 
-    def __init__(self, model: mujoco.MjModel, num_envs: int, nthread: int = 2):
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nthread: int = 2, actuation: R.Actuation | None = None):
         self.model, self.num_envs = model, num_envs
+        self.actuation = actuation or R.Actuation()
         self.batch = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
         self.qpos, self.qvel, self.ctrl = (self.batch.bind(k) for k in ("qpos", "qvel", "ctrl"))
         m = model
@@ -42,15 +43,24 @@ class MujocoBatchBackend:
         self.foot_geoms = np.array([m.geom(f"{leg}_FOOT_collision").id for leg in R.LEG_NAMES])
         self.base_body = m.body("base").id
         self._friction = self._mass = None
+        self._demand = np.zeros((num_envs, R.NUM_JOINTS))
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
         self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL)
 
-    def step(self, ctrl: np.ndarray, substeps: int) -> None:
-        self.ctrl[:, self.act] = ctrl
-        self.batch.step(nstep=substeps, stage=mujoco.mjtStage.mjSTAGE_VEL)
+    def step(self, q_target: np.ndarray, substeps: int) -> None:
+        """``substeps`` physics steps towards joint targets; the actuator model runs every physics
+        step (one ``batch.step`` each), as in the simulator: the torque-speed envelope depends on the
+        velocity of that step."""
+        demand = np.zeros_like(self._demand)
+        for _ in range(substeps):
+            tau, d = self.actuation.torque(q_target, self.qpos[:, self.qadr], self.qvel[:, self.vadr])
+            self.ctrl[:, self.act] = tau
+            demand += np.abs(d)
+            self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        self._demand = demand / substeps
 
     def read(self) -> dict[str, np.ndarray]:
         sd = self.batch.bind("sensordata")
@@ -59,6 +69,7 @@ class MujocoBatchBackend:
             "qpos": self.qpos.copy(), "qvel": self.qvel.copy(),
             "joint_pos": self.qpos[:, self.qadr], "joint_vel": self.qvel[:, self.vadr],
             "torque": self.batch.bind("actuator_force")[:, self.act].copy(),
+            "torque_demand": self._demand.copy(),  # mean |PD demand| over the last control period
             "foot_pos": self.batch.bind("site_xpos")[:, self.foot_sites].copy(),
             "foot_force": touch("FOOT"), "thigh_contact": touch("THIGH") > 0, "shank_contact": touch("SHANK") > 0,
             "base_contact": sd[:, self.touch["base_touch"]] > 0,
@@ -83,7 +94,6 @@ def raw_steps_per_s(model: mujoco.MjModel, num_envs: int, nthread: int, steps: i
     import time
 
     b = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
-    b.bind("ctrl")[:] = R.DEFAULT_Q
     t0 = time.perf_counter()
     for _ in range(steps // 4):
         b.step(nstep=4)

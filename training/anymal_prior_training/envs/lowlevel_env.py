@@ -4,7 +4,15 @@ Implements rsl-rl-lib's VecEnv: observation groups ``policy`` and ``critic`` (Te
 of finished environments with reference state initialisation (a random clip and frame), time-outs
 in ``extras["time_outs"]`` and per-term reward logs in ``extras["log"]``. All per-environment math
 is numpy over the batch; stepping is ``backend.PhysicsBackend``. Same robot model, joint order and
-actuator model as the simulation bridge (``anymal_prior_sim``).
+actuator model (``robot.Actuation``, ``robot.Timing``) as the simulation bridge.
+
+Two ways of forming the latent, per environment, because a runtime has only the second:
+  - per frame: the encoder's latent of the reference window at the current frame (the paper's);
+  - propagated (``anymal_prior_policy.latent.propagate``): encoded once at the start of a motion, then the phase
+    advances by f dt with f, a, b held, plus noise. The reference is then the clip frame whose
+    encoded phase matches the propagated one (``MotionLibrary.match_phase``): the latent, not the
+    clip's clock, says which pose is asked for.
+Motions also switch mid-episode (a new random clip and frame, no reset), so transitions are trained.
 """
 
 from __future__ import annotations
@@ -18,10 +26,11 @@ from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model
 from anymal_prior_sim.terrain import generate
 
+from anymal_prior_policy.latent import LatentParams, propagate
 from ..motion.clip import quat_mul
 from .backend import MujocoBatchBackend, PhysicsBackend
 from .motion_library import MotionLibrary
-from .observations import lowlevel_critic, lowlevel_policy
+from anymal_prior_policy.observations import lowlevel_critic, lowlevel_policy
 from .rewards import RewardTable, StepData
 
 
@@ -32,14 +41,15 @@ class LowLevelEnv(VecEnv):
         self.num_envs = n = e["num_envs"]
         self.num_actions = 12
         self.device = "cpu"
-        self.timing = R.Timing(e["physics_dt"], e["decimation"])
+        self.timing = R.Timing()
+        self.actuation = R.Actuation()
         self.dt = self.timing.control_dt
         self.max_episode_length = int(round(e["episode_length_s"] / self.dt))
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self.lib = library
         self.rng = np.random.default_rng(seed)
-        model = build_model(generate("flat"), self.timing, R.Actuation(e["kp"], e["kd"]))
-        self.backend = backend or MujocoBatchBackend(model, n, e["nthread"])
+        model = build_model(generate("flat"), self.timing, self.actuation)
+        self.backend = backend or MujocoBatchBackend(model, n, e["nthread"], self.actuation)
         self.rewards = RewardTable(cfg["rewards"], self.dt, n)
         self.policy_layout = lowlevel_policy(library.channels)
         self.critic_layout = lowlevel_critic(library.channels)
@@ -49,6 +59,9 @@ class LowLevelEnv(VecEnv):
         self.last_action = np.zeros((n, 12))
         self.friction = np.ones(n)
         self.payload = np.zeros(n)
+        self.propagated = np.zeros(n, dtype=bool)
+        self.latent_state = library.latent_at(self.clip, self.frame)
+        self.next_switch = np.zeros(n, dtype=np.int64)
         self.state = self.backend.read()
         self.last_joint_vel = np.zeros((n, 12))
         self.last_foot_pos = self.state["foot_pos"].copy()
@@ -64,9 +77,9 @@ class LowLevelEnv(VecEnv):
         e = self.cfg["env"]
         a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -e["clip_actions"], e["clip_actions"])
         self.last_action, self.action = self.action, a
-        self.backend.step(R.DEFAULT_Q + e["action_scale"] * a, self.timing.decimation)
+        self.backend.step(R.DEFAULT_Q + self.actuation.action_scale * a, self.timing.decimation)
         self.state = s = self.backend.read()
-        self.frame += 1
+        self._advance_reference()
         self.episode_length_buf += 1
         base = self._base(s)
         foot_vel = (s["foot_pos"] - self.last_foot_pos) / self.dt
@@ -74,7 +87,7 @@ class LowLevelEnv(VecEnv):
         data = StepData(base["lin_vel"], base["ang_vel"], base["gravity"], s["joint_pos"],
                         (s["joint_vel"] - self.last_joint_vel) / self.dt, s["torque"], self.action, self.last_action,
                         foot_vel, self.last_foot_vel, s["foot_force"], s["thigh_contact"], s["shank_contact"],
-                        ref, e.get("effort_limit", R.EFFORT_LIMIT))
+                        ref, self.actuation.effort_limit, s["torque_demand"])
         reward = self.rewards.compute(data)
         # tilted beyond asin(max_tilt) from upright, upside down included
         tilted = -base["gravity"][:, 2] < np.sqrt(1.0 - e["max_tilt"] ** 2)
@@ -89,6 +102,7 @@ class LowLevelEnv(VecEnv):
             extras["log"].update(self.rewards.pop_episode_sums(ids, ep_s))
             extras["log"]["Episode/fall_rate"] = float(fell[ids].mean())
             self.reset_envs(ids)
+        self._switch_motions()
         self._push()
         self._obs = self._observations()
         return self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done), extras
@@ -101,9 +115,48 @@ class LowLevelEnv(VecEnv):
 
     def reset_envs(self, ids: np.ndarray) -> None:
         """Reference state initialisation: a random clip and frame, the robot in that pose and motion."""
+        e = self.cfg["env"]
         self.clip[ids] = self.rng.integers(0, len(self.lib), len(ids))
         self.frame[ids] = self.rng.integers(0, self.lib.period[self.clip[ids]])
+        self.propagated[ids] = self.rng.random(len(ids)) < e["propagated_fraction"]
         self.reset_envs_to(ids)
+
+    def _start_latent(self, ids: np.ndarray) -> None:
+        """Encode the latent at the (new) motion's current frame; propagated envs hold f, a, b from here,
+        with the noise of ``latent_noise_fab`` (in units of the dataset's std) drawn once."""
+        lat = self.lib.latent_at(self.clip[ids], self.frame[ids])
+        noise = self.cfg["env"]["latent_noise_fab"] * self.rng.standard_normal((3, len(ids), self.lib.channels))
+        std = self.lib.fab_std  # [3, C]
+        lat.frequency += noise[0] * std[0]
+        lat.amplitude += noise[1] * std[1]
+        lat.offset += noise[2] * std[2]
+        for name in ("phase", "frequency", "amplitude", "offset"):
+            getattr(self.latent_state, name)[ids] = getattr(lat, name)
+        self._schedule_switch(ids)
+
+    def _schedule_switch(self, ids: np.ndarray) -> None:
+        lo, hi = self.cfg["env"]["switch_interval_s"]
+        steps = self.rng.uniform(lo, hi, len(ids)) / self.dt if hi > 0 else np.full(len(ids), np.inf)
+        self.next_switch[ids] = self.episode_length_buf.numpy()[ids] + np.minimum(steps, 1e9).astype(np.int64)
+
+    def _advance_reference(self) -> None:
+        """Per-frame envs step the clip's clock; propagated envs step the latent and take the frame
+        whose phase it names."""
+        self.frame += 1
+        p = self.propagated
+        if p.any():
+            ls = self.latent_state
+            ls.phase[:] = propagate(ls, self.dt, self.cfg["env"]["latent_noise_phase"], self.rng).phase
+            ids = np.flatnonzero(p)
+            self.frame[ids] = self.lib.match_phase(self.clip[ids], self.frame[ids], ls.phase[ids], ls.amplitude[ids])
+
+    def _switch_motions(self) -> None:
+        """Mid-episode motion switches: a new random clip and frame, the robot left as it is."""
+        ids = np.flatnonzero(self.episode_length_buf.numpy() >= self.next_switch)
+        if len(ids):
+            self.clip[ids] = self.rng.integers(0, len(self.lib), len(ids))
+            self.frame[ids] = self.rng.integers(0, self.lib.period[self.clip[ids]])
+            self._start_latent(ids)
 
     def reset_envs_to(self, ids: np.ndarray) -> None:
         """Put the robots of ``ids`` on their current reference (clip, frame)."""
@@ -134,11 +187,28 @@ class LowLevelEnv(VecEnv):
         self.last_foot_pos[ids] = s["foot_pos"][ids]
         self.last_foot_vel[ids] = 0.0
         self.episode_length_buf[torch.from_numpy(ids)] = 0
+        self._start_latent(ids)
 
-    def set_reference(self, ids: np.ndarray, clip: np.ndarray, frame: np.ndarray) -> None:
-        """Command other motions without resetting the robot (evaluation of transitions)."""
+    def set_reference(self, ids: np.ndarray, clip: np.ndarray, frame: np.ndarray,
+                      propagated: bool | None = None) -> None:
+        """Command other motions without resetting the robot (evaluation of transitions); a propagated
+        latent restarts from the encoding of the new motion's frame."""
         self.clip[ids], self.frame[ids] = clip, frame
+        if propagated is not None:
+            self.propagated[ids] = propagated
+        self._start_latent(ids)
+        self.next_switch[ids] = np.iinfo(np.int64).max // 2  # evaluation decides when motions change
         self._obs = self._observations()
+
+    def latent_observation(self) -> np.ndarray:
+        """The latent part of the policy observation: per frame or propagated, per environment."""
+        out = self.lib.latent_obs(self.clip, self.frame)
+        p = self.propagated
+        if p.any():
+            ls = self.latent_state
+            sub = LatentParams(ls.phase[p], ls.frequency[p], ls.amplitude[p], ls.offset[p])
+            out[p] = sub.observation(self.lib.fab_mean, self.lib.fab_std)
+        return out
 
     def _push(self) -> None:
         e = self.cfg["env"]
@@ -154,7 +224,7 @@ class LowLevelEnv(VecEnv):
     def _observations(self) -> TensorDict:
         s = self.state
         base = self._base(s)
-        latent = self.lib.latent_obs(self.clip, self.frame)
+        latent = self.latent_observation()
         values = {"base_lin_vel": base["lin_vel"], "base_ang_vel": base["ang_vel"], "projected_gravity": base["gravity"],
                   "joint_pos": s["joint_pos"] - R.DEFAULT_Q, "joint_vel": s["joint_vel"], "last_action": self.action,
                   "latent": latent}

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ..fld.data import all_windows
-from ..fld.latent import LatentParams
+from anymal_prior_policy.latent import LatentParams
 from ..fld.model import FLD
 from ..motion.clip import MotionClip
 
@@ -62,9 +62,25 @@ class MotionLibrary:
         return {"joint_pos": self._jp[i], "joint_vel": self._jv[i], "lin_vel": self._lv[i], "ang_vel": self._av[i],
                 "gravity": self._g[i], "height": self._h[i], "quat": self._q[i]}
 
-    def latent_obs(self, clip: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    def latent_at(self, clip: np.ndarray, frame: np.ndarray) -> LatentParams:
+        """The encoder's latent of the reference window centred on (clip, frame)."""
         p = self._lat[self.index(clip, frame)]
-        return LatentParams(p[..., 0], p[..., 1], p[..., 2], p[..., 3]).observation(self.fab_mean, self.fab_std)
+        return LatentParams(p[..., 0].copy(), p[..., 1].copy(), p[..., 2].copy(), p[..., 3].copy())
+
+    def latent_obs(self, clip: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        return self.latent_at(clip, frame).observation(self.fab_mean, self.fab_std)
+
+    def match_phase(self, clip: np.ndarray, guess: np.ndarray, phase: np.ndarray, amplitude: np.ndarray,
+                    window: int = 8) -> np.ndarray:
+        """The frame of ``clip`` within ``window`` frames of ``guess`` whose encoded phases are nearest
+        ``phase`` [N, C] (circular distance, weighted by ``amplitude``): the reference a propagated
+        latent describes. Searching near the guess keeps channels at twice the stride rate from
+        aliasing to the other half of the stride."""
+        cand = guess[:, None] + np.arange(-window, window + 1)[None, :]            # [N, K]
+        ph = self._lat[self.index(np.repeat(clip[:, None], cand.shape[1], 1), cand)][..., 0]  # [N, K, C]
+        w = np.abs(amplitude)[:, None, :] + 1e-6
+        cost = np.sum(w * (1.0 - np.cos(2 * np.pi * (ph - phase[:, None, :]))), -1)
+        return cand[np.arange(len(cand)), np.argmin(cost, 1)] % self.period[clip]
 
 
 def _loop(c: MotionClip, copies: int) -> MotionClip:

@@ -32,6 +32,7 @@ class StepData:
     shank_contact: np.ndarray  # [N, 4] bool
     ref: dict                  # reference: joint_pos, lin_vel, ang_vel, gravity (same frames)
     effort_limit: float
+    torque_demand: np.ndarray | None = None  # [N, 12] |PD torque| before the motor's limits
 
 
 def lin_vel_tracking(s: StepData, sigma: float = 1.0) -> np.ndarray:
@@ -64,8 +65,12 @@ def collision(s: StepData) -> np.ndarray:
 
 
 def torque_limits(s: StepData, soft_ratio: float = 1.0) -> np.ndarray:
-    """sum_i max(|tau_i| - soft_ratio tau_lim, 0)."""
-    return np.sum(np.clip(np.abs(s.torque) - soft_ratio * s.effort_limit, 0.0, None), -1)
+    """sum_i max(|tau_i| - soft_ratio tau_lim, 0), with tau the PD's demand before the motor clips it.
+
+    The applied torque can never exceed the limit (the actuator model clips it), so on applied torque
+    this term was always zero; on the demand it penalises targets the motors cannot follow."""
+    tau = s.torque if s.torque_demand is None else s.torque_demand
+    return np.sum(np.clip(np.abs(tau) - soft_ratio * s.effort_limit, 0.0, None), -1)
 
 
 def torques(s: StepData) -> np.ndarray:

@@ -128,6 +128,32 @@ def evaluate(run: pathlib.Path, data: str | None = None, seconds: float = 8.0) -
     fig.tight_layout()
     fig.savefig(out / "latent_space.png", dpi=80)
     plt.close(fig)
+    # latent space by motion type and by the reference's yaw rate (the steering the prior must carry)
+    kinds = sorted({(c.extra or {}).get("kind", "") or "forward" for c, _, _ in params.values()})
+    fig, axes = plt.subplots(2, nch, figsize=(4 * nch, 7))
+    for ki, kind in enumerate(kinds):
+        p = np.concatenate([pp for c, pp, _ in params.values() if ((c.extra or {}).get("kind", "") or "forward") == kind])
+        for ch in range(nch):
+            axes[0, ch].scatter(p[:, ch, 1], p[:, ch, 3], s=2, color=f"C{ki % 10}", label=kind)
+    yaw = np.concatenate([np.full(len(pp), c.base_ang_vel[:, 2].mean()) for c, pp, _ in params.values()])
+    allp = np.concatenate([pp for _, pp, _ in params.values()])
+    for ch in range(nch):
+        sc = axes[1, ch].scatter(allp[:, ch, 2], allp[:, ch, 3], s=2, c=yaw, cmap="coolwarm", vmin=-1.2, vmax=1.2)
+        axes[0, ch].set(xlabel="frequency f [Hz]", ylabel="offset b", title=f"latent channel {ch}: by motion type")
+        axes[1, ch].set(xlabel="amplitude a", ylabel="offset b", title="by reference yaw rate")
+    fig.colorbar(sc, ax=axes[1, :].tolist(), label="yaw rate [rad/s]")
+    axes[0, 0].legend(markerscale=5, fontsize=7)
+    fig.suptitle(f"FLD latent parameters by motion type and yaw rate{tag}")
+    fig.savefig(out / "latent_space_motion.png", dpi=80)
+    plt.close(fig)
+    # can the latent tell left from right? nearest centroid on (f, a, b) of the turning clips
+    turn = {}
+    for c, pp, _ in params.values():
+        w = float(c.base_ang_vel[:, 2].mean())
+        if abs(w) > 0.1:
+            turn.setdefault("left" if w > 0 else "right", []).append(pp[..., 1:].reshape(len(pp), -1))
+    if len(turn) == 2:
+        metrics["yaw_sign_separability_nearest_centroid"] = nearest_centroid_accuracy({k: np.concatenate(v) for k, v in turn.items()})
     # phase over time
     fig, axes = plt.subplots(len(gaits), 1, figsize=(10, 2.2 * len(gaits)), sharex=True, squeeze=False)
     for gi, gait in enumerate(gaits):

@@ -70,3 +70,24 @@ def lowlevel_critic(latent_channels: int) -> Layout:
         Term("payload", 1, 0.1, "added base mass [kg]"),
         Term("foot_force", 4, 0.01, "foot contact normal forces [N]"),
     ))
+
+
+# The high-level policy's action: the latent command of the prior, then joint residuals.
+HIGHLEVEL_ACTION: tuple[tuple[str, int], ...] = (("latent_command", 16), ("joint_residual", 12))
+
+
+def student_policy(scan_points: int = 208, cone_bins: int = 288) -> Layout:
+    """The deployable high-level (the distilled student): proprioception as the low-level sees it,
+    the goal, and the exteroception the perception node publishes. No privileged terms."""
+    return Layout((
+        Term("base_lin_vel", 3, 2.0, "base linear velocity, base frame [m/s]"),
+        Term("base_ang_vel", 3, 0.25, "base angular velocity, base frame [rad/s]"),
+        Term("projected_gravity", 3, 1.0, "gravity unit vector in the base frame"),
+        Term("joint_pos", 12, 1.0, "joint positions minus the default stance, JOINT_NAMES order [rad]"),
+        Term("joint_vel", 12, 0.05, "joint velocities, JOINT_NAMES order [rad/s]"),
+        Term("last_action", 12, 1.0, "previous joint action (low-level action + residual)"),
+        Term("goal", 2, 0.2, "goal position in the yaw-aligned base frame [m]"),
+        Term("velocity_command", 1, 1.0, "v_cmd: coarse forward-speed limit toward the goal [m/s]"),
+        Term("foot_scan", scan_points, 1.0, "terrain heights around each foot relative to the foot [m], clipped to +-1"),
+        Term("sparse_lidar", cone_bins, 0.1, "sparse LiDAR cone ranges [m] (empty bin = max range)"),
+    ))

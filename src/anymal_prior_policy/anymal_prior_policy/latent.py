@@ -1,11 +1,24 @@
 """The latent-parameter interface between FLD, the low-level policy and the high-level policy.
 
-Per latent channel: phase phi (cycles, in [0, 1)), frequency f [Hz], amplitude a, offset b. The
-phase advances by f dt each control step. Two views:
+Per latent channel: phase phi (cycles, in [0, 1)), frequency f [Hz], amplitude a, offset b.
+Two views:
   - ``command``: [..., 4 C] as (phi, f, a, b) per channel, channel-major: the paper's 16-number
     high-level latent command for C = 4;
   - ``observation``: [..., 5 C] as (sin 2 pi phi, cos 2 pi phi, (f, a, b) standardised with the
     dataset's statistics) per channel: what the low-level policy is fed (as in the FLD reference).
+
+How a runtime forms latents (the one way; the policy node, the high-level environment and the
+evaluation all do exactly this, and the low-level policy is trained on it):
+  1. Start of a motion: ``LatentParams`` of a library motion, i.e. the FLD encoder's output for a
+     reference window of that motion (shipped per clip and frame in the FLD artifact's latents.npz;
+     ``MotionLibrary.latent`` in training).
+  2. Every control step (dt = 1 / policy rate): ``propagate``: phi <- (phi + f dt) mod 1, with f, a, b
+     held. Training adds Gaussian noise to phi per step and to f, a, b once per motion.
+  3. Switching motion: go back to 1 with the new motion's latent (its phase from the new clip, not
+     continued from the old one).
+  4. Feed ``observation(fab_mean, fab_std)`` with the statistics recorded in the policy's manifest.
+A high-level policy that outputs a ``command`` instead is read with ``from_command`` and fed the same
+way. Phase unit: cycles (not radians); channel order: the FLD's latent channels 0..C-1.
 """
 
 from __future__ import annotations
@@ -15,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 COMMAND_FIELDS = ("phase", "frequency", "amplitude", "offset")
+PHASE_UNIT = "cycles"
 
 
 @dataclass
@@ -45,3 +59,12 @@ class LatentParams:
         ang = 2 * np.pi * self.phase
         return np.concatenate([np.sin(ang)[..., None, :], np.cos(ang)[..., None, :], fab], -2).swapaxes(-1, -2).reshape(
             *self.phase.shape[:-1], -1)
+
+
+def propagate(params: LatentParams, dt: float, phase_noise: float = 0.0,
+              rng: np.random.Generator | None = None) -> LatentParams:
+    """Step 2 above: one control step of the latent dynamics, phase noise std in cycles."""
+    out = params.advance(dt)
+    if phase_noise > 0.0:
+        out.phase = (out.phase + phase_noise * (rng or np.random.default_rng()).standard_normal(out.phase.shape)) % 1.0
+    return out

@@ -1,0 +1,75 @@
+"""Return against wall time for training runs, from rsl-rl's printed log (what decides PPO settings here).
+
+  python -m anymal_prior_training.compare_runs runs/lowlevel/steer_e5.log runs/lowlevel/steer_e2.log --out plot.png
+
+Prints, per run, iterations done, mean collection and learning time per iteration, and the mean
+reward and episode length reached at the same wall time as the shortest run; plots both curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import re
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+FIELDS = {"reward": r"Mean reward:\s+(-?[\d.]+)", "length": r"Mean episode length:\s+([\d.]+)",
+          "collection": r"Collection time:\s+([\d.]+)s", "learning": r"Learning time:\s+([\d.]+)s",
+          "elapsed": r"Time elapsed:\s+(\d+):(\d+):(\d+)"}
+
+
+def parse(path: pathlib.Path) -> dict[str, np.ndarray]:
+    text = path.read_text(errors="replace")
+    blocks = text.split("Learning iteration")[1:]
+    out: dict[str, list] = {k: [] for k in FIELDS}
+    for b in blocks:
+        vals = {}
+        for k, rx in FIELDS.items():
+            m = re.search(rx, b)
+            if m is None:
+                break
+            vals[k] = (int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3))) if k == "elapsed" else float(m.group(1))
+        else:
+            for k, v in vals.items():
+                out[k].append(v)
+    return {k: np.array(v, dtype=float) for k, v in out.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("logs", nargs="+")
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--smooth", type=int, default=10)
+    args = ap.parse_args(argv)
+    runs = {pathlib.Path(p).stem: parse(pathlib.Path(p)) for p in args.logs}
+    horizon = min(r["elapsed"][-1] for r in runs.values() if len(r["elapsed"]))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for name, r in runs.items():
+        k = np.ones(args.smooth) / args.smooth
+        rew = np.convolve(r["reward"], k, mode="valid")
+        ln = np.convolve(r["length"], k, mode="valid")
+        t = r["elapsed"][args.smooth - 1:] / 60
+        at = np.searchsorted(r["elapsed"], horizon)
+        i = min(max(at - args.smooth // 2, 0), len(rew) - 1)
+        print(f"{name}: {len(r['reward'])} iterations, collection {r['collection'].mean():.2f} s + learning "
+              f"{r['learning'].mean():.2f} s per iteration; at {horizon / 60:.1f} min: mean reward {rew[i]:.2f}, "
+              f"episode length {ln[i]:.0f} steps (smoothed over {args.smooth})")
+        axes[0].plot(t, rew, label=name)
+        axes[1].plot(t, ln, label=name)
+    axes[0].set(xlabel="wall time [min]", ylabel="mean reward per episode", title="return against wall time")
+    axes[1].set(xlabel="wall time [min]", ylabel="mean episode length [steps]", title="episode length")
+    axes[0].legend()
+    fig.tight_layout()
+    if args.out:
+        fig.savefig(args.out, dpi=80)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

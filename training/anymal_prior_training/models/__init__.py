@@ -1,0 +1,1 @@
+"""Network definitions (one module each) that are not rsl-rl-lib's own."""
