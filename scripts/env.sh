@@ -8,6 +8,7 @@ export AMENT_PREFIX_PATH="$_venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$_venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYTHONPATH="$_root/training${PYTHONPATH:+:$PYTHONPATH}"
+export ANYMAL_PRIOR_ARTIFACTS="${ANYMAL_PRIOR_ARTIFACTS:-$_root/training/artifacts}"  # the policy node's default exports
 if [ -f "$_root/install/setup.bash" ]; then
   _u=$(set +o | grep nounset); set +u
   # shellcheck disable=SC1091

@@ -14,3 +14,11 @@ def pytest_configure(config: pytest.Config) -> None:
     except Exception as e:  # noqa: BLE001
         raise pytest.UsageError(f"workspace not built or not sourced ({e}); run `make test` or "
                                 "`source scripts/env.sh` after `scripts/bootstrap.sh`")
+
+
+@pytest.fixture(scope="session")
+def tiny_exports(tmp_path_factory):
+    """A low-level export (1 PPO iteration) and an untrained student, built once per session."""
+    from tiny_exports import build
+
+    return build(tmp_path_factory.mktemp("exports"))

@@ -19,5 +19,10 @@ setup(
     maintainer_email="dev@anymal-prior.invalid",
     description="Perception and policy nodes of the ANYmal-D motion-prior stack",
     license="BSD-3-Clause",
-    entry_points={"console_scripts": ["perception = anymal_prior_policy.perception_node:main"]},
+    entry_points={"console_scripts": [
+        "perception = anymal_prior_policy.perception_node:main",
+        "policy = anymal_prior_policy.policy_node:main",
+        "send_goal = anymal_prior_policy.send_goal:main",
+        "replay_policy = anymal_prior_policy.replay:main",
+    ]},
 )

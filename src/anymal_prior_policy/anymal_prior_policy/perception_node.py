@@ -21,7 +21,6 @@ crash, never a NaN.
 from __future__ import annotations
 
 import sys
-from collections import deque
 
 import numpy as np
 import rclpy
@@ -42,6 +41,7 @@ from anymal_prior_sim.sensors import GridMap
 from .foot_scan import RingPattern, foot_scan
 from .map_builder import MapBuilder, MapBuilderConfig
 from .sparse_lidar import SparseCone
+from .stamp_sync import PairingQueue, References
 
 NODE_NAME = "anymal_prior_perception"
 
@@ -87,9 +87,9 @@ class Perception(Node):
         except ValueError as e:
             raise ConfigError(str(e)) from None
         self.warn = ThrottledLog(self)
-        self.odoms: deque[Odometry] = deque(maxlen=20)
-        self.pending: deque[tuple[float, JointState]] = deque()  # joint states waiting for their odometry
-        self.clouds: deque[tuple[float, np.ndarray, object]] = deque()  # clouds waiting to be mapped (lidar source)
+        self.odoms: References[Odometry] = References(20)
+        self.pending: PairingQueue[JointState] = PairingQueue(self.odoms, MAX_PENDING)  # joint states waiting for their odometry
+        self.clouds: PairingQueue[tuple] = PairingQueue(self.odoms, MAX_PENDING)  # clouds waiting to be mapped (lidar source)
         self.map: tuple[float, GridMap, object] | None = None  # (stamp [s], grid, stamp message)
         self.sparse: tuple[float, np.ndarray, str] | None = None  # (cloud stamp, ranges, problem or "")
         self.count = 0
@@ -110,19 +110,19 @@ class Perception(Node):
             self.warn("warning", f"ignoring /odom in frame '{msg.header.frame_id}' -> '{msg.child_frame_id}', "
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
             return
-        self.odoms.append(msg)
+        self.odoms.add(to_seconds(msg.header.stamp), msg)
         self._flush()
 
     def _nearest_odom(self, t: float) -> Odometry | None:
-        return min(self.odoms, key=lambda o: abs(to_seconds(o.header.stamp) - t), default=None)
+        near = self.odoms.nearest(t)
+        return None if near is None else near[1]
 
     def _flush(self, release_before: float = -np.inf) -> None:
         """Map the clouds, then process the joint states, that the newest odometry has caught up with;
-        those older than ``release_before`` (or beyond MAX_PENDING) go with the nearest there is."""
-        newest = to_seconds(self.odoms[-1].header.stamp) + 1e-9 if self.odoms else -np.inf
-        for queue, handle in ((self.clouds, self._map_cloud), (self.pending, self._process)):
-            while queue and (queue[0][0] <= newest or queue[0][0] < release_before or len(queue) > MAX_PENDING):
-                handle(*queue.popleft())
+        those older than ``release_before`` (or beyond MAX_PENDING) go with the nearest there is
+        (``stamp_sync.PairingQueue``)."""
+        self.clouds.drain(lambda t, item, _: self._map_cloud(t, *item), release_before)
+        self.pending.drain(lambda t, js, _: self._process(t, js), release_before)
 
     def _on_map(self, msg: ElevationMap) -> None:
         if self.builder is not None:
@@ -166,7 +166,7 @@ class Perception(Node):
             return
         self.sparse = (t, self.cone.reduce(pts), "")
         if self.builder is not None:  # registered with the odometry of its own time: wait for it
-            self.clouds.append((t, pts, msg.header.stamp))
+            self.clouds.push(t, (pts, msg.header.stamp))
             self._flush(release_before=t - self.p["max_age_s"])
 
     def _map_cloud(self, t: float, pts: np.ndarray, cloud_stamp) -> None:
@@ -185,7 +185,7 @@ class Perception(Node):
         if (self.count - 1) % self.p["publish_every"]:
             return
         t = to_seconds(msg.header.stamp)
-        self.pending.append((t, msg))
+        self.pending.push(t, msg)
         self._flush(release_before=t - self.p["max_age_s"])
 
     def _process(self, t: float, js: JointState) -> None:

@@ -1,0 +1,158 @@
+"""The main job: bridge, perception and policy as three processes, a goal 5 m away, every topic
+recorded, then a summary. Exit 0 only if the goal was reached.
+
+  python scripts/demo.py [--out outputs/demo] [--lowlevel DIR] [--student DIR] [--timeout 60]
+
+With a student export the policy runs in goal control on the mixed course; without one (today) it
+walks the flat course in motion control (the prior alone, steered by choosing library motions from
+the goal's bearing), and says so. Every process is resolved through the ament index, as `ros2 run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import rclpy
+from anymal_prior_msgs.msg import PolicyState
+from ament_index_python.packages import get_package_prefix
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from anymal_prior_sim.ros_msgs import to_seconds
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def exe(package: str, name: str) -> str:
+    return str(pathlib.Path(get_package_prefix(package), "lib", package, name))
+
+
+def start(cmd: list[str], log: pathlib.Path, env: dict) -> subprocess.Popen:
+    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=env)
+
+
+def stop(p: subprocess.Popen, timeout: float = 20.0) -> int:
+    if p.poll() is None:
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+    return p.returncode
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "outputs" / "demo"))
+    ap.add_argument("--lowlevel", default=str(ROOT / "training" / "artifacts" / "lowlevel"))
+    ap.add_argument("--student", default="", help="student export; '' = none (motion control)")
+    ap.add_argument("--goal", type=float, nargs=2, default=(5.0, 0.0), help="goal relative to the start [m]")
+    ap.add_argument("--timeout", type=float, default=60.0, help="[s] simulated time allowed to reach the goal")
+    ap.add_argument("--mode", default="realtime", choices=("realtime", "lockstep", "fast"))
+    args = ap.parse_args()
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    domain = 1 + os.getpid() % 100
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    student = args.student or os.environ.get("DEMO_STUDENT", "")
+    control = "goal" if student else "motion"
+    terrain = "mixed" if student else "flat"
+    if not student:
+        print("[demo] no trained student ships yet: the policy walks in MOTION control (the low-level prior alone, "
+              "steered by choosing library motions toward the goal) on the FLAT course")
+    procs = {}
+    procs["record"] = start([exe("anymal_prior_sim", "record_bag"), str(out / "bag"), "--until-gone", "--discovery-timeout", "30"],
+                            out / "record.log", env)
+    procs["bridge"] = start([exe("anymal_prior_sim", "bridge"), "--ros-args", "-p", f"mode:={args.mode}", "-p", f"terrain:={terrain}",
+                             "-p", f"video_path:={out / 'run.mp4'}", "-p", "video_fps:=10.0", "-p", "use_sim_time:=false"],
+                            out / "bridge.log", env)
+    procs["perception"] = start([exe("anymal_prior_policy", "perception"), "--ros-args", "-p", "use_sim_time:=true"],
+                                out / "perception.log", env)
+    policy_args = ["--ros-args", "-p", "use_sim_time:=true", "-p", f"lowlevel_path:={args.lowlevel}", "-p", f"control:={control}"]
+    if student:
+        policy_args += ["-p", f"student_path:={student}"]
+    procs["policy"] = start([exe("anymal_prior_policy", "policy"), *policy_args], out / "policy.log", env)
+    rclpy.init(domain_id=domain)
+    node = rclpy.create_node("demo_monitor")
+    odom, states, joints = [], [], []
+    node.create_subscription(Odometry, "/odom", odom.append, RELIABLE)
+    node.create_subscription(PolicyState, "/policy/state", states.append, RELIABLE)
+    node.create_subscription(JointState, "/joint_states", joints.append, RELIABLE)
+    result = {"reached": False}
+    try:
+        deadline = time.monotonic() + 60
+        while not (odom and states) and time.monotonic() < deadline:
+            for name, p in procs.items():
+                if p.poll() is not None:
+                    raise RuntimeError(f"{name} exited ({p.returncode}): see {out / (name + '.log')}")
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if not (odom and states):
+            raise RuntimeError("the stack did not come up within 60 s (no /odom or /policy/state)")
+        t_start = to_seconds(odom[-1].header.stamp)
+        p0 = odom[-1].pose.pose.position
+        goal = (p0.x + args.goal[0], p0.y + args.goal[1])
+        sender = subprocess.run([exe("anymal_prior_policy", "send_goal"), f"{goal[0]}", f"{goal[1]}", "--frame", "odom"],
+                                env=env, capture_output=True, text=True, timeout=60)
+        print(f"[demo] {sender.stdout.strip() or sender.stderr.strip()}")
+        while True:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            t = to_seconds(odom[-1].header.stamp)
+            if states and states[-1].mode == PolicyState.MODE_GOAL_REACHED:
+                result["reached"] = True
+                break
+            if t - t_start > args.timeout:
+                break
+            for name, p in procs.items():
+                if name != "record" and p.poll() is not None:
+                    raise RuntimeError(f"{name} exited ({p.returncode}): see {out / (name + '.log')}")
+        t_end = to_seconds(odom[-1].header.stamp)
+        xy = np.array([[o.pose.pose.position.x, o.pose.pose.position.y] for o in odom
+                       if t_start <= to_seconds(o.header.stamp) <= t_end])
+        path = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))) if len(xy) > 1 else 0.0
+        # cost of transport (the paper's): sum |tau qdot| / (m g v), over the run
+        js = [j for j in joints if t_start <= to_seconds(j.header.stamp) <= t_end]
+        power = np.array([np.sum(np.abs(np.array(j.effort) * np.array(j.velocity))) for j in js]) if js else np.zeros(1)
+        dt = (t_end - t_start) / max(len(js), 1)
+        energy = float(power.sum() * dt)
+        final = math.hypot(goal[0] - odom[-1].pose.pose.position.x, goal[1] - odom[-1].pose.pose.position.y)
+        result.update(control=control, terrain=terrain, time_s=t_end - t_start, path_length_m=path,
+                      final_distance_m=final, cost_of_transport=energy / (51.6 * 9.8 * max(path, 1e-6)),
+                      last_state=states[-1].status, modes=sorted({s.mode for s in states}))
+    except RuntimeError as e:
+        result["error"] = str(e)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for name in ("policy", "perception", "bridge"):
+            stop(procs[name])
+        try:
+            procs["record"].wait(30)
+        except subprocess.TimeoutExpired:
+            stop(procs["record"])
+    (out / "summary.json").write_text(json.dumps(result, indent=1))
+    strip = subprocess.run([sys.executable, str(ROOT / "scripts" / "frame_strip.py"), str(out / "run.mp4"), str(out / "strip.png")],
+                           capture_output=True, text=True)
+    print("[demo] summary: " + json.dumps(result))
+    print(f"[demo] bag {out / 'bag'}, video {out / 'run.mp4'}, frames {out / 'strip.png'}" + ("" if strip.returncode == 0 else f" (no strip: {strip.stderr.strip()[-200:]})"))
+    if "error" in result:
+        print(f"[demo] FAILED: {result['error']}")
+        return 1
+    print(f"[demo] goal {'REACHED' if result['reached'] else 'NOT reached'} in {result['time_s']:.1f} s, "
+          f"path {result['path_length_m']:.2f} m, {result['final_distance_m']:.2f} m from the goal, CoT {result['cost_of_transport']:.2f}")
+    return 0 if result["reached"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,274 @@
+"""The policy node's core, without ROS: input checks, goals, the state machine, one tick.
+
+States (``PolicyState`` modes):
+  WAITING_FOR_INPUTS  nothing valid received yet: the default stance is held
+  STANDING            inputs valid, nothing to do: the prior plays its quiet-stance motion
+  WALKING             toward a goal, or following a motion command
+  GOAL_REACHED        within ``reach_distance`` for ``reach_dwell_s``: standing until a new goal
+  SAFE_STOP           an input is stale (older than ``max_age_s``), invalid or non-finite: the
+                      default stance is held by the PD (its damping), the student's belief is
+                      reset; valid inputs bring it back on the next tick
+Two ways to act: ``goal`` (the student's latent command and residuals on the prior) and ``motion``
+(the prior alone: a named library motion, ``/cmd_vel`` mapped to the nearest library motion, or a
+goal steered by choosing motions from the goal's bearing and distance).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from anymal_prior_sim import robot as R
+
+from .latent import LatentParams
+from .runtime import LowLevel, MotionCommander, Proprio, Student
+
+
+class Mode(enum.IntEnum):
+    WAITING_FOR_INPUTS = 0
+    STANDING = 1
+    WALKING = 2
+    GOAL_REACHED = 3
+    SAFE_STOP = 4
+
+
+@dataclass(frozen=True)
+class CoreParams:
+    control: str = "motion"          # goal | motion
+    max_age_s: float = 0.2           # inputs older than this (vs the joint state) -> safe stop
+    reach_distance: float = 0.3      # [m]
+    reach_dwell_s: float = 0.5       # [s] within reach_distance this long -> goal reached
+    max_goal_distance: float = 20.0  # [m] farther goals are refused
+    velocity_command: float = 1.0    # [m/s] v_cmd for the student
+    cmd_vel_timeout_s: float = 0.5   # [s] a /cmd_vel this old no longer counts (robot stands)
+    goal_turn_gain: float = 1.5      # motion mode's goal steering: yaw rate per rad of bearing
+    goal_speed_gain: float = 0.6     # motion mode's goal steering: forward speed per m of distance
+
+
+@dataclass
+class Odom:
+    stamp: float
+    position: np.ndarray     # [3] odom frame
+    quat_wxyz: np.ndarray    # [4]
+    lin_vel: np.ndarray      # [3] base frame
+    ang_vel: np.ndarray      # [3] base frame
+
+
+@dataclass
+class Joints:
+    stamp: float
+    position: np.ndarray     # [12] JOINT_NAMES order
+    velocity: np.ndarray     # [12]
+
+
+@dataclass
+class Extero:
+    stamp: float
+    values: np.ndarray       # foot scan heights [208] or sparse ranges [288]
+    valid: bool = True
+    status: str = "ok"
+
+
+@dataclass
+class TickResult:
+    q_target: np.ndarray
+    mode: Mode
+    status: str
+    latent_command: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    residual: np.ndarray = field(default_factory=lambda: np.zeros(R.NUM_JOINTS))
+    goal_distance: float = float("nan")
+    motion: str = ""
+
+
+def goal_in_base(goal_xy: np.ndarray, odom: Odom) -> np.ndarray:
+    """Goal in the yaw-aligned base frame [2]."""
+    yaw = float(R.yaw_from_quat_wxyz(odom.quat_wxyz))
+    d = np.asarray(goal_xy, dtype=np.float64) - odom.position[:2]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+
+
+def finite(*arrays: np.ndarray) -> bool:
+    return all(np.isfinite(np.asarray(a, dtype=np.float64)).all() for a in arrays)
+
+
+class PolicyCore:
+    def __init__(self, lowlevel: LowLevel, params: CoreParams, student: Student | None = None):
+        if params.control not in ("goal", "motion"):
+            raise ValueError(f"control: expected 'goal' or 'motion', got {params.control!r}")
+        if params.control == "goal" and student is None:
+            raise ValueError("control 'goal' needs a student export (student_path)")
+        self.ll, self.p, self.student = lowlevel, params, student
+        self.motion = MotionCommander(lowlevel)
+        self.mode, self.status = Mode.WAITING_FOR_INPUTS, "waiting for joint states and odometry"
+        self.goal: np.ndarray | None = None
+        self.named_motion: int | None = None
+        self.cmd_vel: tuple[float, np.ndarray] | None = None  # (stamp, twist)
+        self.reached_since: float | None = None
+        self.last_action = np.zeros(R.NUM_JOINTS)
+        self.goal_latent: LatentParams | None = None
+
+    # --- commands ------------------------------------------------------------------------------
+    def set_goal(self, xy: np.ndarray, odom: Odom | None) -> str:
+        """A goal in the odom frame; '' if accepted, else why not (the current goal stays)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        if xy.shape != (2,) or not finite(xy):
+            return "goal refused: position is not finite"
+        if odom is not None and np.hypot(*(xy - odom.position[:2])) > self.p.max_goal_distance:
+            return (f"goal refused: {np.hypot(*(xy - odom.position[:2])):.1f} m away, beyond max_goal_distance "
+                    f"{self.p.max_goal_distance:g} m")
+        self.goal, self.named_motion, self.reached_since = xy, None, None
+        if self.student is not None:
+            self.student.reset()
+        if self.mode == Mode.GOAL_REACHED:
+            self.mode = Mode.STANDING
+        return ""
+
+    def set_motion(self, name: str) -> str:
+        """Play a named library motion (motion control); '' if accepted."""
+        if name == "":
+            self.named_motion = None
+            return ""
+        try:
+            self.named_motion = self.ll.motion_index(name)
+        except KeyError as e:
+            return str(e.args[0])
+        self.goal = None
+        return ""
+
+    def set_cmd_vel(self, stamp: float, twist: np.ndarray) -> str:
+        twist = np.asarray(twist, dtype=np.float64)
+        if twist.shape != (3,) or not finite(twist):
+            return "cmd_vel refused: not finite"
+        self.cmd_vel = (stamp, twist)
+        return ""
+
+    # --- one control step ----------------------------------------------------------------------
+    def snapshot(self) -> dict:
+        """What a tick changes (not the commands): taken before a tick, restored to answer a
+        republished joint state of the same stamp as if the first had not been seen, so the answer
+        to a stamp depends only on the last state of that stamp (a bridge reset republishes)."""
+        lat = self.motion.latent
+        return {"mode": self.mode, "status": self.status, "reached_since": self.reached_since,
+                "last_action": self.last_action.copy(), "motion": self.motion.current,
+                "latent": LatentParams(lat.phase.copy(), lat.frequency.copy(), lat.amplitude.copy(), lat.offset.copy()),
+                "h": None if self.student is None else self.student.h.copy(), "goal": self.goal}
+
+    def restore(self, snap: dict) -> None:
+        self.mode, self.status, self.reached_since = snap["mode"], snap["status"], snap["reached_since"]
+        self.last_action, self.motion.current, self.motion.latent = snap["last_action"], snap["motion"], snap["latent"]
+        if self.student is not None:
+            self.student.h = snap["h"]
+        if self.goal is None and snap["goal"] is not None and self.mode != Mode.GOAL_REACHED:
+            self.goal = snap["goal"]  # reached in the tick being redone: it may not be reached this time
+
+    def tick(self, joints: Joints | None, odom: Odom | None, scan: Extero | None = None,
+             sparse: Extero | None = None) -> TickResult:
+        problem = self._check(joints, odom, scan, sparse)
+        if problem:
+            if self.mode != Mode.WAITING_FOR_INPUTS or joints is not None and odom is not None:
+                self.mode = Mode.SAFE_STOP
+            self.status = problem
+            self._stop()
+            return TickResult(R.DEFAULT_Q.copy(), self.mode, problem)
+        now = joints.stamp
+        rot = R.quat_wxyz_to_matrix(odom.quat_wxyz)
+        prop = Proprio(odom.lin_vel, odom.ang_vel, -rot[2, :], joints.position, joints.velocity)
+        dist = float("nan")
+        goal_b = None
+        if self.goal is not None:
+            goal_b = goal_in_base(self.goal, odom)
+            dist = float(np.hypot(*goal_b))
+            if dist < self.p.reach_distance:
+                self.reached_since = now if self.reached_since is None else self.reached_since
+                if now - self.reached_since >= self.p.reach_dwell_s:
+                    self.mode, self.status, self.goal = Mode.GOAL_REACHED, f"goal reached ({dist:.2f} m)", None
+                    if self.student is not None:
+                        self.student.reset()
+            else:
+                self.reached_since = None
+        if self.goal is not None and self.p.control == "goal":
+            return self._goal_step(prop, odom, goal_b, dist, scan, sparse)
+        twist, what = self._motion_twist(now, goal_b)
+        if self.named_motion is not None:
+            self.motion.select(self.named_motion)
+            what = f"motion {self.motion.name}"
+        else:
+            self.motion.select(self.motion.nearest(twist))
+        walking = self.named_motion is not None or self.motion.current != self.motion.stand_index or self.goal is not None
+        if self.mode != Mode.GOAL_REACHED or walking:
+            self.mode = Mode.WALKING if walking else Mode.STANDING
+            self.status = what if walking else "standing"
+        latent = self.motion.step()
+        action = self.ll.act(prop, latent, self.last_action)
+        self.last_action = action
+        return TickResult(R.DEFAULT_Q + self.ll.action_scale * action, self.mode, self.status, latent.command(),
+                          np.zeros(R.NUM_JOINTS), dist, self.motion.name)
+
+    def _goal_step(self, prop: Proprio, odom: Odom, goal_b: np.ndarray, dist: float, scan: Extero,
+                   sparse: Extero) -> TickResult:
+        self.mode, self.status = Mode.WALKING, f"walking to goal ({dist:.2f} m)"
+        cmd, residual = self.student.act({
+            "base_lin_vel": prop.lin_vel, "base_ang_vel": prop.ang_vel, "projected_gravity": prop.gravity,
+            "joint_pos": prop.joint_pos - R.DEFAULT_Q, "joint_vel": prop.joint_vel, "last_action": self.last_action,
+            "goal": goal_b, "velocity_command": np.array([self.p.velocity_command]),
+            "foot_scan": np.clip(scan.values, -1.0, 1.0), "sparse_lidar": sparse.values})
+        if not finite(cmd, residual):
+            self._stop()
+            self.mode, self.status = Mode.SAFE_STOP, "student produced a non-finite action"
+            return TickResult(R.DEFAULT_Q.copy(), self.mode, self.status)
+        latent = LatentParams.from_command(cmd, self.ll.channels)
+        low = self.ll.act(prop, latent, self.last_action)
+        action = low + residual
+        self.last_action = action
+        return TickResult(R.DEFAULT_Q + self.ll.action_scale * action, self.mode, self.status, latent.command(),
+                          residual, dist, "student")
+
+    def _motion_twist(self, now: float, goal_b: np.ndarray | None) -> tuple[np.ndarray, str]:
+        if goal_b is not None:  # steer the prior by choosing motions from the goal's bearing and distance
+            bearing, dist = math.atan2(goal_b[1], goal_b[0]), float(np.hypot(*goal_b))
+            wz = float(np.clip(self.p.goal_turn_gain * bearing, -1.0, 1.0))
+            vx = 0.0 if abs(bearing) > 0.6 else float(np.clip(self.p.goal_speed_gain * dist, 0.0, 1.0) * math.cos(bearing))
+            return np.array([vx, 0.0, wz]), f"walking to goal ({dist:.2f} m) with the prior's motions"
+        if self.cmd_vel is not None and now - self.cmd_vel[0] <= self.p.cmd_vel_timeout_s:
+            return self.cmd_vel[1], "following cmd_vel"
+        return np.zeros(3), "standing"
+
+    def _check(self, joints: Joints | None, odom: Odom | None, scan: Extero | None, sparse: Extero | None) -> str:
+        if joints is None or odom is None:
+            return "waiting for joint states and odometry"
+        if not finite(joints.position, joints.velocity):
+            return "joint states not finite"
+        if not finite(odom.position, odom.quat_wxyz, odom.lin_vel, odom.ang_vel):
+            return "odometry not finite"
+        if abs(joints.stamp - odom.stamp) > self.p.max_age_s:
+            return f"odometry {abs(joints.stamp - odom.stamp):.3f} s from the joint state (max_age_s {self.p.max_age_s:g})"
+        if self.p.control == "goal" and self.goal is not None:
+            for name, e in (("foot scan", scan), ("sparse LiDAR", sparse)):
+                if e is None:
+                    return f"waiting for the {name}"
+                if abs(joints.stamp - e.stamp) > self.p.max_age_s:
+                    return f"{name} {abs(joints.stamp - e.stamp):.3f} s from the joint state (max_age_s {self.p.max_age_s:g})"
+                if not e.valid:
+                    return f"{name} invalid: {e.status}"
+                if not finite(e.values):
+                    return f"{name} not finite"
+        return ""
+
+    def force_stop(self, reason: str) -> TickResult:
+        """Safe stop from outside a tick (the node's watchdog: no joint states for max_age_s)."""
+        if self.mode != Mode.WAITING_FOR_INPUTS:
+            self.mode = Mode.SAFE_STOP
+        self.status = reason
+        self._stop()
+        return TickResult(R.DEFAULT_Q.copy(), self.mode, reason)
+
+    def _stop(self) -> None:
+        self.last_action = np.zeros(R.NUM_JOINTS)
+        self.reached_since = None
+        if self.student is not None:
+            self.student.reset()
+

@@ -1,0 +1,171 @@
+"""Replay a recorded run's inputs through a fresh policy node and compare its joint targets with the
+recorded ones: the regression check anyone can run on a bag.
+
+  ros2 run anymal_prior_policy replay_policy BAG [--tolerance 1e-5] [-- --ros-args -p key:=value ...]
+
+Starts the policy node as `ros2 run` would (ament index) on a private ROS domain, with the
+parameters after ``--`` (those of the recorded run), publishes the bag's /joint_states, /odom,
+perception, goal and command messages in recorded order, waits for the node's answer to each joint
+state, and matches answers to the recorded /joint_targets by stamp. Prints the largest difference,
+its joint and stamp, and exits 1 if it exceeds --tolerance. A lock-step run reproduces to float
+tolerance (the node is deterministic given its inputs' order, which the pairing by stamp fixes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import rclpy
+from ament_index_python.packages import get_package_prefix
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.bag_io import import_msg_type
+from anymal_prior_sim.ros_msgs import to_seconds
+
+INPUTS = ("/joint_states", "/odom", "/perception/foot_scan", "/perception/sparse_lidar", "/goal_pose", "/cmd_vel",
+          "/policy/motion")
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class BagError(ValueError):
+    pass
+
+
+COMMANDS = ("/goal_pose", "/cmd_vel", "/policy/motion")
+
+
+def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarray], dict[float, int]]:
+    """(inputs in recorded order as (topic, message), recorded targets by stamp in JOINT_NAMES order,
+    the policy's command count at each tick)."""
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as e:  # noqa: BLE001 - rosbags raises several types for a bad bag
+        raise BagError(f"{path}: not a readable rosbag2 bag ({e})") from None
+    try:
+        topics = {c.topic: c for c in reader.connections}
+        for need in ("/joint_states", "/odom", "/joint_targets", "/policy/state"):
+            if need not in topics:
+                raise BagError(f"{path}: no {need} in the bag (topics: {sorted(topics)})")
+        conns = [c for c in reader.connections if c.topic in INPUTS or c.topic in ("/joint_targets", "/policy/state")]
+        types = {c.id: import_msg_type(c.msgtype) for c in conns}
+        inputs, targets, counts = [], {}, {}
+        for conn, _, data in reader.messages(connections=conns):
+            msg = deserialize_message(bytes(data), types[conn.id])
+            if conn.topic == "/joint_targets":
+                targets[round(to_seconds(msg.header.stamp), 6)] = R.reorder(np.array(msg.position), msg.name)
+            elif conn.topic == "/policy/state":
+                counts[round(to_seconds(msg.header.stamp), 6)] = int(msg.command_count)
+            else:
+                inputs.append((conn.topic, msg))
+        return inputs, targets, counts
+    finally:
+        reader.close()
+
+
+def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
+    inputs, recorded, counts = read_bag(bag)
+    commands = [(topic, msg) for topic, msg in inputs if topic in COMMANDS]
+    inputs = [(topic, msg) for topic, msg in inputs if topic not in COMMANDS]
+    domain = 150 + os.getpid() % 80
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    exe = pathlib.Path(get_package_prefix("anymal_prior_policy"), "lib", "anymal_prior_policy", "policy")
+    log = tempfile.NamedTemporaryFile("w+", suffix=".policy.log", delete=False)
+    proc = subprocess.Popen([str(exe), *node_args], env=env, stdout=log, stderr=subprocess.STDOUT)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("policy_replay", context=ctx)
+    try:
+        from rclpy.executors import SingleThreadedExecutor
+
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        got: dict[float, np.ndarray] = {}
+        node.create_subscription(JointState, "/joint_targets",
+                                 lambda m: got.__setitem__(round(to_seconds(m.header.stamp), 6),
+                                                           R.reorder(np.array(m.position), m.name)), RELIABLE)
+        pubs = {}
+        for topic, msg in inputs + commands:
+            if topic not in pubs:
+                pubs[topic] = node.create_publisher(type(msg), topic, RELIABLE)
+
+        def spin_until(pred, what: str) -> None:
+            deadline = time.monotonic() + timeout
+            while not pred():
+                if proc.poll() is not None:
+                    raise RuntimeError(f"the policy node exited ({proc.returncode}):\n{pathlib.Path(log.name).read_text()}")
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"timed out waiting for {what}")
+                ex.spin_once(timeout_sec=0.01)
+
+        spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), "the policy node's subscriptions")
+        sent, awaiting = 0, None
+        for topic, msg in inputs:
+            if topic == "/joint_states":
+                t = round(to_seconds(msg.header.stamp), 6)
+                # the previous joint state's answer first: its odometry (recorded after it) is out now
+                if awaiting is not None:
+                    spin_until(lambda: awaiting in got, f"the answer to the joint state at {awaiting}")
+                # the commands the recorded policy had received when it ticked on this joint state
+                if sent < counts.get(t, sent):
+                    while sent < min(counts[t], len(commands)):
+                        pubs[commands[sent][0]].publish(commands[sent][1])
+                        sent += 1
+                    end = time.monotonic() + 0.1
+                    while time.monotonic() < end:  # delivered before the joint state that applies them
+                        ex.spin_once(timeout_sec=0.005)
+                got.pop(t, None)  # a republished stamp: wait for its own answer
+                pubs[topic].publish(msg)
+                awaiting = t if t in recorded else None
+            else:
+                pubs[topic].publish(msg)
+        if awaiting is not None:
+            spin_until(lambda: awaiting in got, f"the answer to the joint state at {awaiting}")
+        common = sorted(set(got) & set(recorded))
+        if not common:
+            raise RuntimeError("no joint targets to compare (no stamps in common)")
+        diffs = np.array([np.abs(got[t] - recorded[t]) for t in common])
+        k, j = np.unravel_index(np.argmax(diffs), diffs.shape)
+        return {"compared": len(common), "recorded": len(recorded), "max_abs_diff": float(diffs.max()),
+                "at_stamp": common[k], "joint": R.JOINT_NAMES[j], "mean_abs_diff": float(diffs.mean())}
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    node_args = argv[argv.index("--") + 1:] if "--" in argv else []
+    own = argv[:argv.index("--")] if "--" in argv else argv
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("bag")
+    ap.add_argument("--tolerance", type=float, default=1e-5, help="largest acceptable joint-target difference [rad]")
+    args = ap.parse_args(own)
+    try:
+        r = replay(args.bag, node_args)
+    except (BagError, RuntimeError) as e:
+        print(f"replay_policy: {e}", file=sys.stderr)
+        return 2
+    print(f"compared {r['compared']} of {r['recorded']} recorded joint-target messages: largest difference "
+          f"{r['max_abs_diff']:.3g} rad ({r['joint']} at t = {r['at_stamp']:.3f} s), mean {r['mean_abs_diff']:.3g} rad")
+    return 0 if r["max_abs_diff"] <= args.tolerance else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,18 @@
+# Parameters of the policy node (defaults; override with --ros-args -p key:=value or --params-file).
+anymal_prior_policy:
+  ros__parameters:
+    lowlevel_path: ""              # exported low-level prior (folder with manifest.json); "" = $ANYMAL_PRIOR_ARTIFACTS/lowlevel
+    student_path: ""               # exported student (GRU + high-level head); "" = none: motion control only
+    control: motion                # motion (the prior alone: /cmd_vel, /policy/motion or goals by choosing motions) | goal (student)
+    motion: ""                     # library motion to play from the start in motion control ("" = stand until commanded)
+    max_age_s: 0.2                 # [s] an input this much older than the joint state -> safe stop
+    watchdog_s: 0.5                # [s] no joint state this long (node clock) -> safe stop published
+    reach_distance: 0.3            # [m] goal reached within this planar distance ...
+    reach_dwell_s: 0.5             # [s] ... held this long
+    max_goal_distance: 20.0        # [m] farther goals are refused
+    velocity_command: 1.0          # [m/s] v_cmd given to the student
+    cmd_vel_timeout_s: 0.5         # [s] a /cmd_vel older than this no longer counts
+    odom_frame: odom
+    base_frame: base
+    pair_timeout_s: 0.5            # [s, steady time] a joint state waits at most this long for its odometry/foot scan (lost input -> safe stop)
+    inference_threads: 1

@@ -1,0 +1,138 @@
+"""The stack as users run it: bridge, perception and policy as separate processes (resolved through
+the ament index), goals on /goal_pose, every topic recorded; and the recorded run replayed through
+a fresh policy node."""
+
+import math
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+from anymal_prior_msgs.msg import PolicyState
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry
+from rosbags.rosbag2 import Reader
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.ros_msgs import to_seconds
+from ros_helpers import Probe, Process, bridge_args, ros2_run_path, ros_env, unique_domain_id
+
+DISCOVERY = 30.0
+SHIPPED = pathlib.Path(__file__).resolve().parents[1] / "training" / "artifacts" / "lowlevel"
+
+
+def _yaw(o: Odometry) -> float:
+    q = o.pose.pose.orientation
+    return float(R.yaw_from_quat_wxyz(np.array([q.w, q.x, q.y, q.z])))
+
+
+def _goal(x: float, y: float) -> PoseStamped:
+    g = PoseStamped()
+    g.header.frame_id = "odom"
+    g.pose.position.x, g.pose.position.y = float(x), float(y)
+    return g
+
+
+def _sim_time(odom: list) -> float:
+    return to_seconds(odom[-1].header.stamp) if odom else -1.0
+
+
+@pytest.fixture()
+def stack(request):
+    """bridge (lockstep, flat) + perception + policy; the probe only watches and sends goals."""
+    lowlevel, extra = request.param
+    domain = unique_domain_id()
+    bridge = Process("anymal_prior_sim", "bridge", bridge_args(mode="lockstep", terrain="flat", lidar_azimuth_resolution_deg=1.0),
+                     domain)
+    perception = Process("anymal_prior_policy", "perception", [], domain)
+    policy = Process("anymal_prior_policy", "policy", bridge_args(lowlevel_path=str(lowlevel), control="motion", **extra),
+                     domain)
+    probe = Probe(domain)
+    try:
+        odom = probe.collect(Odometry, "/odom")
+        states = probe.collect(PolicyState, "/policy/state")
+        goal = probe.node.create_publisher(PoseStamped, "/goal_pose", 10)
+        probe.spin_until(lambda: goal.get_subscription_count() and len(states) > 5, DISCOVERY,
+                         "the policy node driving the lock-step bridge")
+        yield probe, odom, states, goal, domain
+    finally:
+        probe.close()
+        print(policy.stop(), perception.stop(), bridge.stop())
+
+
+@pytest.mark.parametrize("stack", [(SHIPPED, {})], indirect=True, ids=["shipped_prior"])
+def test_three_processes_walk_to_a_goal_and_follow_a_replaced_one(stack):
+    probe, odom, states, goal, _ = stack
+    probe.spin_until(lambda: _sim_time(odom) > 2.0, 60.0, "2 s of simulated standing")
+    assert states[-1].mode == PolicyState.MODE_STANDING, states[-1].status
+    start = odom[-1].pose.pose.position
+    goal.publish(_goal(start.x + 3.0, start.y))
+    t0 = _sim_time(odom)
+    probe.spin_until(lambda: _sim_time(odom) > t0 + 8.0, 240.0, "8 s of simulated walking")
+    p = odom[-1].pose.pose.position
+    assert p.z > 0.35, "the robot fell"
+    assert p.x - start.x > 0.8, f"moved {p.x - start.x:.2f} m toward a goal 3 m ahead in 8 s"
+    assert any(s.mode == PolicyState.MODE_WALKING for s in states)
+    # a new goal to the left replaces the old one: the robot turns toward it
+    yaw0 = _yaw(odom[-1])
+    goal.publish(_goal(p.x, p.y + 3.0))
+    t1 = _sim_time(odom)
+    probe.spin_until(lambda: _sim_time(odom) > t1 + 4.0, 240.0, "4 s of simulated turning")
+    turned = (_yaw(odom[-1]) - yaw0 + math.pi) % (2 * math.pi) - math.pi
+    assert turned > 0.5, f"turned {turned:.2f} rad toward a goal 90 deg to the left in 4 s"
+    assert odom[-1].pose.pose.position.z > 0.35
+
+
+def test_a_lockstep_run_replays_through_a_fresh_policy_node(tiny_exports, tmp_path):
+    domain = unique_domain_id()
+    bag = tmp_path / "run"
+    rec = Process("anymal_prior_sim", "record_bag", [str(bag), "--until-gone", "--discovery-timeout", "30"], domain)
+    bridge = Process("anymal_prior_sim", "bridge", bridge_args(mode="lockstep", terrain="flat", lidar_enabled=False,
+                                                               elevation_map_enabled=False), domain)
+    node_args = bridge_args(lowlevel_path=str(tiny_exports["lowlevel"]), control="motion")
+    probe = Probe(domain)
+    policy = None
+    try:
+        odom = probe.collect(Odometry, "/odom")
+        # the recorder on the bridge's topics first: a /joint_states subscriber joining mid-run makes
+        # the lock-step bridge republish its state, which the recorder might see and the policy not
+        probe.spin_until(lambda: probe.node.count_subscribers("/joint_states") >= 1 and
+                         probe.node.count_subscribers("/odom") >= 2, DISCOVERY, "the recorder")
+        policy = Process("anymal_prior_policy", "policy", node_args, domain)
+        states = probe.collect(PolicyState, "/policy/state")
+        cmd = probe.node.create_publisher(Twist, "/cmd_vel", 10)
+        goal = probe.node.create_publisher(PoseStamped, "/goal_pose", 10)
+        # both commands reach the policy and the recorder before they are sent
+        probe.spin_until(lambda: cmd.get_subscription_count() >= 2 and goal.get_subscription_count() >= 2 and
+                         probe.node.count_subscribers("/policy/state") >= 1, DISCOVERY, "policy and recorder")
+        probe.spin_until(lambda: _sim_time(odom) > 0.5, 60.0, "0.5 s of simulation")
+        tw = Twist()
+        tw.angular.z = 0.6
+        cmd.publish(tw)
+        probe.spin_until(lambda: states and states[-1].command_count >= 1, 30.0, "the policy taking the cmd_vel")
+        t1 = _sim_time(odom)
+        probe.spin_until(lambda: _sim_time(odom) > t1 + 0.4, 60.0, "0.4 s of turning")
+        goal.publish(_goal(1.0, -1.0))
+        probe.spin_until(lambda: states and states[-1].command_count >= 2, 30.0, "the policy taking the goal")
+        t2 = _sim_time(odom)
+        probe.spin_until(lambda: _sim_time(odom) > t2 + 0.4, 60.0, "0.4 s toward the goal")
+    finally:
+        probe.close()
+        print(policy.stop() if policy else "", bridge.stop())
+    assert rec.wait(60) == 0, rec.output()
+    with Reader(bag) as r:
+        counts = {c.topic: c.msgcount for c in r.connections}
+    assert counts["/joint_targets"] > 50 and counts["/goal_pose"] == 1 and counts["/cmd_vel"] == 1
+    out = subprocess.run([ros2_run_path("anymal_prior_policy", "replay_policy"), str(bag), "--tolerance", "1e-5", "--",
+                          *node_args], env=ros_env(unique_domain_id()), capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "largest difference" in out.stdout
+    compared = int(out.stdout.split("compared ")[1].split(" ")[0])
+    assert compared >= counts["/joint_targets"] - 2, out.stdout
+
+
+def test_replay_refuses_a_bag_that_is_not_one(tmp_path):
+    (tmp_path / "nobag").mkdir()
+    out = subprocess.run([ros2_run_path("anymal_prior_policy", "replay_policy"), str(tmp_path / "nobag")],
+                         env=ros_env(unique_domain_id()), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "not a readable rosbag2 bag" in out.stderr
