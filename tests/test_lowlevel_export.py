@@ -130,3 +130,14 @@ def test_a_corrupt_onnx_file_is_refused_with_its_name(tmp_path):
     bad.write_bytes(b"\x08\x01garbage")
     with pytest.raises(ManifestError, match="policy.onnx: not a loadable ONNX model"):
         OnnxPolicy(bad)
+
+
+def test_the_shipped_prior_was_trained_with_lowlevel_run_yaml():
+    """The trained config is pinned: the shipped manifest's config is configs/lowlevel_run.yaml
+    (up to the CPU scale given on the command line)."""
+    shipped = json.loads((cfgmod.CONFIG_DIR.parent / "artifacts" / "lowlevel" / "manifest.json").read_text())
+    trained = shipped["training"]["config"]
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=trained["env"]["num_envs"])
+    cfg["env"]["nthread"] = trained["env"]["nthread"]
+    assert json.loads(json.dumps(cfg)) == trained
+    assert shipped["actuation"] == R.Actuation().manifest() and shipped["format"] == MANIFEST_FORMAT

@@ -4,6 +4,7 @@
 #    i.e. -320 per second against at most +5 per second for all tracking terms together (measured in
 #    the first iterations: -733/s vs +1.3/s). Here: only force above 100 N, weight -1e-5.
 #  - joint_acc -7e-5 sum qdd^2: -110/s at the start of training. Here: legged_gym's ANYmal value -2.5e-7.
+#  - num_learning_epochs 2 instead of 5: chosen by return per wall second on this CPU (README).
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
 # Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
@@ -49,7 +50,8 @@ ppo:
   gamma: 0.99
   desired_kl: 0.01
   clip_param: 0.2
-  num_learning_epochs: 5
+  num_learning_epochs: 2         # paper: 5. Measured here (README): at equal wall time 2 epochs reached
+                                 # mean reward 6.5 vs 4.8 after 24 min; the update is 2.4x cheaper
   num_mini_batches: 4           # the paper's mini-batch 49152 = 4096 x 48 / 4
   init_noise_std: 1.0
   save_interval: 25

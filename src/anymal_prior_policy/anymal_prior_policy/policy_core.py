@@ -139,7 +139,10 @@ class PolicyCore:
         self.goal = None
         return ""
 
-    def set_cmd_vel(self, stamp: float, twist: np.ndarray) -> str:
+    def set_cmd_vel(self, stamp: float | None, twist: np.ndarray) -> str:
+        """A body twist (vx, vy, yaw rate); ``stamp`` None: it counts from the next tick's joint
+        state (what the node does: the answer then depends on the tick that took it, not on when
+        the message happened to arrive)."""
         twist = np.asarray(twist, dtype=np.float64)
         if twist.shape != (3,) or not finite(twist):
             return "cmd_vel refused: not finite"
@@ -175,6 +178,8 @@ class PolicyCore:
             self._stop()
             return TickResult(R.DEFAULT_Q.copy(), self.mode, problem)
         now = joints.stamp
+        if self.cmd_vel is not None and self.cmd_vel[0] is None:
+            self.cmd_vel = (now, self.cmd_vel[1])
         rot = R.quat_wxyz_to_matrix(odom.quat_wxyz)
         prop = Proprio(odom.lin_vel, odom.ang_vel, -rot[2, :], joints.position, joints.velocity)
         dist = float("nan")

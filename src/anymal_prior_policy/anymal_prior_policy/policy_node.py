@@ -183,9 +183,9 @@ class PolicyNode(Node):
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         self.command_count += 1
-        # stamped on the joint-state time base (what the core's timeout compares with): sim or wall
-        # time alike, and a replay of a bag gives the same ticks
-        problem = self.core.set_cmd_vel(self.last_js_stamp, np.array([msg.linear.x, msg.linear.y, msg.angular.z]))
+        # counted from the next tick's joint-state stamp (the core's time base): sim or wall time
+        # alike, and a replay of a bag applies it at the same tick
+        problem = self.core.set_cmd_vel(None, np.array([msg.linear.x, msg.linear.y, msg.angular.z]))
         if problem:
             self.warn("warning", problem)
 

@@ -57,7 +57,7 @@ class LidarCaster:
     """Casts a pattern from a site against the terrain only (the robot never sees itself).
 
     ``caster="embree"`` (the default) uses ``raycast.TerrainRaycaster``; ``"mujoco"`` is the
-    ``mj_multiRay`` reference, split over ``threads`` threads (it releases the GIL) and skipping
+    ``mj_multiRay`` reference, split over ``threads`` threads (it releases the GIL). Both skip
     upward rays when the sensor is above ``terrain_top`` (exact). Both give the same hits and
     distances to a few micrometres (``tests/test_raycast.py``). Hits beyond ``max_range`` are misses
     (``mj_multiRay`` returns them; its cutoff only culls geoms).
@@ -95,7 +95,13 @@ class LidarCaster:
         rot = data.site_xmat[self.site_id].reshape(3, 3)
         np.matmul(self.pattern.directions, rot.T, out=self._vec)
         if self._embree is not None:
-            self._dist[:] = self._embree.cast(data.site_xpos[self.site_id], self._vec, self.pattern.max_range)
+            origin = data.site_xpos[self.site_id]
+            if origin[2] > self.terrain_top:  # upward rays cannot hit: exact, and half the rays
+                down = np.flatnonzero(self._vec[:, 2] < 0.0)
+                self._dist.fill(-1.0)
+                self._dist[down] = self._embree.cast(origin, self._vec[down], self.pattern.max_range)
+            else:
+                self._dist[:] = self._embree.cast(origin, self._vec, self.pattern.max_range)
         else:
             self._cast_mujoco(data)
         hit = (self._dist >= self.pattern.min_range) & (self._dist <= self.pattern.max_range)

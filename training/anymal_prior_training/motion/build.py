@@ -14,8 +14,11 @@ from . import clip as C
 from . import gaits
 from .importers import load_peng_json
 
-PENG_GAITS = {"dog_pace": "pace", "dog_trot": "trot", "dog_spin": "spin", "dog_backwards_pace": "pace_backward",
-              "dog_backwards_trot": "trot_backward"}
+# Peng et al.'s clip -> (gait label, motion kind) for the steerable library's vocabulary
+PENG_CLIPS = {"dog_pace": ("pace", "forward"), "dog_trot": ("trot", "forward"), "dog_spin": ("trot", "turn"),
+              "turn": ("walk", "turn"), "hopturn": ("hop", "turn"), "sidesteps": ("walk", "sideways"),
+              "dog_backwards_pace": ("pace", "backward"), "dog_backwards_trot": ("trot", "backward"),
+              "inplace_steps": ("walk", "in_place")}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,14 +31,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.peng_json:
         clips = []
         for f in sorted(pathlib.Path(args.peng_json).glob("*.txt")):
-            gait = PENG_GAITS.get(f.stem, f.stem)
-            clips.append(load_peng_json(f, gait))
+            if f.stem not in PENG_CLIPS:
+                print(f"skipping {f.name} (not one of {', '.join(PENG_CLIPS)})")
+                continue
+            gait, kind = PENG_CLIPS[f.stem]
+            c = load_peng_json(f, gait)
+            c.extra = dict(c.extra or {}, kind=kind, peak_joint_speed=float(abs(c.joint_vel).max()))
+            clips.append(c)
     else:
         clips = gaits.library(args.seconds)
     for c in clips:
         C.save(c, out / f"{c.name}.npz")
         tag = " (SYNTHETIC)" if c.synthetic else ""
-        print(f"{c.name:32s} {c.gait:8s} {c.num_frames:4d} frames{tag}")
+        peak = float(abs(c.joint_vel).max())
+        note = "" if gaits.feasible(c) else f"  peak joint speed {peak:.1f} rad/s > 0.9 x {gaits.R.VELOCITY_LIMIT}: beyond the motors"
+        print(f"{c.name:32s} {c.gait:8s} {c.num_frames:4d} frames{tag}{note}")
     print(f"wrote {len(clips)} clips to {out}")
     return 0
 
