@@ -1,6 +1,7 @@
 """The policy node through ROS: its inputs checked and paired, bad inputs refused or driving the safe
 stop with recovery, exports checked before anything runs, and send_goal."""
 
+import contextlib
 import json
 import math
 import os
@@ -74,18 +75,24 @@ class FakeRobot:
         self.probe.spin_for(0.2)
 
 
-@pytest.fixture()
-def goal_node(tiny_exports):
+@contextlib.contextmanager
+def _policy(**params):
+    """A policy node started as `ros2 run` does, and a FakeRobot probe on its own domain."""
     domain = unique_domain_id()
-    proc = Process("anymal_prior_policy", "policy", bridge_args(
-        lowlevel_path=str(tiny_exports["lowlevel"]), student_path=str(tiny_exports["student"]), control="goal",
-        max_age_s=0.1, max_goal_distance=10.0), domain)
+    proc = Process("anymal_prior_policy", "policy", bridge_args(**params), domain)
     probe = Probe(domain)
     try:
         yield FakeRobot(probe), proc
     finally:
         probe.close()
         print(proc.stop())
+
+
+@pytest.fixture()
+def goal_node(tiny_exports):
+    with _policy(lowlevel_path=str(tiny_exports["lowlevel"]), student_path=str(tiny_exports["student"]),
+                 control="goal", max_age_s=0.1, max_goal_distance=10.0) as running:
+        yield running
 
 
 def test_goal_control_bad_inputs_stop_safely_and_recover(goal_node):
@@ -122,15 +129,8 @@ def test_goal_control_bad_inputs_stop_safely_and_recover(goal_node):
 
 @pytest.fixture()
 def motion_node(tiny_exports):
-    domain = unique_domain_id()
-    proc = Process("anymal_prior_policy", "policy", bridge_args(lowlevel_path=str(tiny_exports["lowlevel"]),
-                                                                control="motion"), domain)
-    probe = Probe(domain)
-    try:
-        yield FakeRobot(probe), proc
-    finally:
-        probe.close()
-        print(proc.stop())
+    with _policy(lowlevel_path=str(tiny_exports["lowlevel"]), control="motion") as running:
+        yield running
 
 
 def test_motion_control_follows_cmd_vel_and_goals_with_the_prior_alone(motion_node):

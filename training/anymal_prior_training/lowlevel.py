@@ -25,7 +25,6 @@ import numpy as np
 import torch
 import yaml
 
-from anymal_prior_sim import robot as R
 from anymal_prior_policy.manifest import LOWLEVEL_FORMAT, sha256
 from anymal_prior_policy.runtime import lowlevel_expectations
 from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate

@@ -48,16 +48,21 @@ class Layout:
         return [{"name": t.name, "size": t.size, "scale": t.scale, "doc": t.doc} for t in self.terms]
 
 
+# Proprioception as both policies see it (the paper: o_p^h is identical to the low-level's).
+PROPRIO: tuple[Term, ...] = (
+    Term("base_lin_vel", 3, 2.0, "base linear velocity, base frame [m/s]"),
+    Term("base_ang_vel", 3, 0.25, "base angular velocity, base frame [rad/s]"),
+    Term("projected_gravity", 3, 1.0, "gravity unit vector in the base frame"),
+    Term("joint_pos", 12, 1.0, "joint positions minus the default stance, JOINT_NAMES order [rad]"),
+    Term("joint_vel", 12, 0.05, "joint velocities, JOINT_NAMES order [rad/s]"),
+)
+
+
 def lowlevel_policy(latent_channels: int) -> Layout:
     """Low-level actor: the paper's proprioception + latent encoding, plus joint velocities and the
     last action (standard for PD-target policies: without them the policy cannot damp its own
     motion or know its current target)."""
-    return Layout((
-        Term("base_lin_vel", 3, 2.0, "base linear velocity, base frame [m/s]"),
-        Term("base_ang_vel", 3, 0.25, "base angular velocity, base frame [rad/s]"),
-        Term("projected_gravity", 3, 1.0, "gravity unit vector in the base frame"),
-        Term("joint_pos", 12, 1.0, "joint positions minus the default stance, JOINT_NAMES order [rad]"),
-        Term("joint_vel", 12, 0.05, "joint velocities, JOINT_NAMES order [rad/s]"),
+    return Layout(PROPRIO + (
         Term("last_action", 12, 1.0, "previous action"),
         Term("latent", 5 * latent_channels, 1.0, "FLD latent per channel: sin, cos of phase; f, a, b standardised"),
     ))
@@ -79,12 +84,7 @@ HIGHLEVEL_ACTION: tuple[tuple[str, int], ...] = (("latent_command", 16), ("joint
 def student_policy(scan_points: int = 208, cone_bins: int = 288) -> Layout:
     """The deployable high-level (the distilled student): proprioception as the low-level sees it,
     the goal, and the exteroception the perception node publishes. No privileged terms."""
-    return Layout((
-        Term("base_lin_vel", 3, 2.0, "base linear velocity, base frame [m/s]"),
-        Term("base_ang_vel", 3, 0.25, "base angular velocity, base frame [rad/s]"),
-        Term("projected_gravity", 3, 1.0, "gravity unit vector in the base frame"),
-        Term("joint_pos", 12, 1.0, "joint positions minus the default stance, JOINT_NAMES order [rad]"),
-        Term("joint_vel", 12, 0.05, "joint velocities, JOINT_NAMES order [rad/s]"),
+    return Layout(PROPRIO + (
         Term("last_action", 12, 1.0, "previous joint action (low-level action + residual)"),
         Term("goal", 2, 0.2, "goal position in the yaw-aligned base frame [m]"),
         Term("velocity_command", 1, 1.0, "v_cmd: coarse forward-speed limit toward the goal [m/s]"),

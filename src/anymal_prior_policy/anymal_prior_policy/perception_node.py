@@ -23,17 +23,15 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
 from anymal_prior_msgs.msg import ElevationMap, FootHeightScan, SparseLidarScan
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated
+from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated, spin_node
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
@@ -255,21 +253,7 @@ class Perception(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = Perception()
-    except ConfigError as e:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"configuration error: {e}")
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(Perception, NODE_NAME, (ConfigError,), args)
 
 
 if __name__ == "__main__":

@@ -22,19 +22,17 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from anymal_prior_msgs.msg import FootHeightScan, PolicyState, SparseLidarScan
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated
+from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated, spin_node
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import stamp, to_seconds
 
@@ -249,21 +247,7 @@ class PolicyNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    try:
-        node = PolicyNode()
-    except (ConfigError, ManifestError) as e:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"{'configuration' if isinstance(e, ConfigError) else 'policy'} error: {e}")
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(PolicyNode, NODE_NAME, (ConfigError, ManifestError), args)
 
 
 if __name__ == "__main__":

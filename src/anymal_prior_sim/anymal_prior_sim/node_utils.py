@@ -5,7 +5,7 @@ from __future__ import annotations
 import array
 import os
 import time
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from ament_index_python.packages import get_package_share_directory
 from rcl_interfaces.msg import ParameterDescriptor
@@ -44,4 +44,29 @@ class ThrottledLog:
             getattr(self.node.get_logger(), level)(text)
 
 
-__all__ = ["declare_validated", "ConfigError", "ThrottledLog"]
+def spin_node(make: Callable[[], Node], name: str, fatal: tuple[type[Exception], ...] = (ConfigError,),
+              args: list[str] | None = None) -> int:
+    """The main of a node spun on the main thread: a construction error in ``fatal`` is logged and
+    gives exit code 2; Ctrl-C and an external shutdown end it cleanly (0)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    try:
+        node = make()
+    except fatal as e:
+        kind = "configuration" if isinstance(e, ConfigError) else "load"
+        rclpy.logging.get_logger(name).fatal(f"{kind} error: {e}")
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+__all__ = ["declare_validated", "ConfigError", "ThrottledLog", "spin_node"]
