@@ -103,7 +103,7 @@ def main() -> int:
         t_start = to_seconds(odom[-1].header.stamp)
         p0 = odom[-1].pose.pose.position
         goal = (p0.x + args.goal[0], p0.y + args.goal[1])
-        sender = subprocess.run([exe("anymal_prior_policy", "send_goal"), f"{goal[0]}", f"{goal[1]}", "--frame", "odom"],
+        sender = subprocess.run([exe("anymal_prior_policy", "send_goal"), "--frame", "odom", "--", f"{goal[0]:.4f}", f"{goal[1]:.4f}"],
                                 env=env, capture_output=True, text=True, timeout=60)
         print(f"[demo] {sender.stdout.strip() or sender.stderr.strip()}")
         while True:
@@ -119,7 +119,7 @@ def main() -> int:
                     raise RuntimeError(f"{name} exited ({p.returncode}): see {out / (name + '.log')}")
         t_end = to_seconds(odom[-1].header.stamp)
         xy = np.array([[o.pose.pose.position.x, o.pose.pose.position.y] for o in odom
-                       if t_start <= to_seconds(o.header.stamp) <= t_end])
+                       if t_start <= to_seconds(o.header.stamp) <= t_end])[::5]  # 10 Hz: sway is not travel
         path = float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))) if len(xy) > 1 else 0.0
         # cost of transport (the paper's): sum |tau qdot| / (m g v), over the run
         js = [j for j in joints if t_start <= to_seconds(j.header.stamp) <= t_end]

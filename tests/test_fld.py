@@ -82,3 +82,17 @@ def test_shipped_model_separates_the_gaits():
         p, _ = per_frame(model, ck, c)
         feats[g] = p[..., 1:].reshape(len(p), -1)
     assert nearest_centroid_accuracy(feats) > 0.95
+
+
+STEER = SHIPPED.parent / "fld_steer_h51"
+
+
+def test_shipped_steering_model_tells_left_from_right():
+    """The FLD the prior is trained on must carry the turning direction in (f, a, b)."""
+    model, ck = load_model(STEER / "fld.pt")
+    feats = {}
+    for side, wz in (("left", 0.6), ("right", -0.6)):
+        c = gaits.motion("walk", 0.0, 0.0, wz, seconds=4.0, kind="turn")
+        p, _ = per_frame(model, ck, c)
+        feats[side] = p[..., 1:].reshape(len(p), -1)
+    assert nearest_centroid_accuracy(feats) > 0.85

@@ -114,7 +114,23 @@ def evaluate(policy_dir: pathlib.Path, out: pathlib.Path, fld: pathlib.Path, dat
     metrics["transition"] = _transition(cfg, fld, data, lib, policy, switch_s, out)
     metrics["summary"] = summarise(metrics)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    (out / "coverage.md").write_text(coverage_table(metrics))
     return metrics
+
+
+def coverage_table(m: dict) -> str:
+    """The command-coverage table (markdown): per motion, reference and achieved twist, RMSE, falls."""
+    rows = ["| motion (SYNTHETIC) | reference vx, vy, wz | per-frame latent: vx, vy, wz / RMSE rad / fell | "
+            "propagated latent: vx, vy, wz / RMSE rad / fell |", "| --- | --- | --- | --- |"]
+    for name, r in sorted(m["motions"].items(), key=lambda kv: (kv[1]["kind"], kv[0])):
+        cells = []
+        for mode in ("per_frame", "propagated"):
+            e = r[mode]
+            rm = f"{e['joint_rmse_rad']:.3f}" if e["joint_rmse_rad"] is not None else "-"
+            cells.append(f"{e['twist'][0]:+.2f}, {e['twist'][1]:+.2f}, {e['twist'][2]:+.2f} / {rm} / {'**fell**' if e['fell'] else 'no'}")
+        t = r["reference_twist"]
+        rows.append(f"| {name.replace('synthetic_', '')} | {t[0]:+.2f}, {t[1]:+.2f}, {t[2]:+.2f} | {cells[0]} | {cells[1]} |")
+    return "\n".join(rows) + "\n"
 
 
 def summarise(m: dict) -> dict:

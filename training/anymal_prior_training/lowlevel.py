@@ -5,7 +5,7 @@
   python -m anymal_prior_training.lowlevel train --out runs/lowlevel/b --resume training/artifacts/lowlevel/checkpoint.pt
 
 Clips: the built-in SYNTHETIC gait library unless --data names a folder of clips; FLD: the shipped
-model in training/artifacts/fld_synthetic_h31 unless --fld names another run. rsl-rl prints each
+model in training/artifacts/fld_steer_h51 unless --fld names another run. rsl-rl prints each
 iteration with its ETA; TensorBoard logs, checkpoints every ``save_interval`` iterations.
 """
 

@@ -46,6 +46,7 @@ class CoreParams:
     cmd_vel_timeout_s: float = 0.5   # [s] a /cmd_vel this old no longer counts (robot stands)
     goal_turn_gain: float = 1.5      # motion mode's goal steering: yaw rate per rad of bearing
     goal_speed_gain: float = 0.6     # motion mode's goal steering: forward speed per m of distance
+    goal_max_speed: float = 0.6      # motion mode's goal steering: forward speed at most [m/s]
 
 
 @dataclass
@@ -236,7 +237,8 @@ class PolicyCore:
         if goal_b is not None:  # steer the prior by choosing motions from the goal's bearing and distance
             bearing, dist = math.atan2(goal_b[1], goal_b[0]), float(np.hypot(*goal_b))
             wz = float(np.clip(self.p.goal_turn_gain * bearing, -1.0, 1.0))
-            vx = 0.0 if abs(bearing) > 0.6 else float(np.clip(self.p.goal_speed_gain * dist, 0.0, 1.0) * math.cos(bearing))
+            vx = 0.0 if abs(bearing) > 0.6 else float(np.clip(self.p.goal_speed_gain * dist, 0.0, self.p.goal_max_speed)
+                                                       * math.cos(bearing))
             return np.array([vx, 0.0, wz]), f"walking to goal ({dist:.2f} m) with the prior's motions"
         if self.cmd_vel is not None and now - self.cmd_vel[0] <= self.p.cmd_vel_timeout_s:
             return self.cmd_vel[1], "following cmd_vel"

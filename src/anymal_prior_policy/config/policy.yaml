@@ -12,6 +12,7 @@ anymal_prior_policy:
     max_goal_distance: 20.0        # [m] farther goals are refused
     velocity_command: 1.0          # [m/s] v_cmd given to the student
     cmd_vel_timeout_s: 0.5         # [s] a /cmd_vel older than this no longer counts
+    goal_max_speed: 0.6            # [m/s] motion control toward a goal: forward speed asked of the prior at most
     odom_frame: odom
     base_frame: base
     pair_timeout_s: 0.5            # [s, steady time] a joint state waits at most this long for its odometry/foot scan (lost input -> safe stop)
