@@ -236,15 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--switch", type=float, default=4.0)
     args = ap.parse_args(argv)
     m = evaluate(pathlib.Path(args.policy), pathlib.Path(args.out), pathlib.Path(args.fld), args.data, args.seconds, args.switch)
-    print(f"{'motion':52s} {'reference vx vy wz':>20s} | {'per-frame vx vy wz, RMSE, fell':>34s} | propagated")
-    for name, r in m["motions"].items():
-        cells = []
-        for mode in ("per_frame", "propagated"):
-            e = r[mode]
-            rm = f"{e['joint_rmse_rad']:.3f}" if e["joint_rmse_rad"] is not None else "  -  "
-            cells.append(f"{e['twist'][0]:+.2f} {e['twist'][1]:+.2f} {e['twist'][2]:+.2f} {rm} {'FELL' if e['fell'] else 'ok'}")
-        rt = r["reference_twist"]
-        print(f"{name:52s} {rt[0]:+.2f} {rt[1]:+.2f} {rt[2]:+.2f}   | {cells[0]:>34s} | {cells[1]}")
+    print(coverage_table(m))
     print(json.dumps(m["summary"], indent=1))
     print(f"transition: {m['transition']}")
     return 0
