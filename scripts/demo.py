@@ -23,19 +23,15 @@ import time
 import numpy as np
 import rclpy
 from anymal_prior_msgs.msg import PolicyState
-from ament_index_python.packages import get_package_prefix
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from anymal_prior_sim.node_utils import ros2_run_path
 from anymal_prior_sim.ros_msgs import to_seconds
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def exe(package: str, name: str) -> str:
-    return str(pathlib.Path(get_package_prefix(package), "lib", package, name))
 
 
 def start(cmd: list[str], log: pathlib.Path, env: dict) -> subprocess.Popen:
@@ -73,17 +69,17 @@ def main() -> int:
         print("[demo] no trained student ships yet: the policy walks in MOTION control (the low-level prior alone, "
               "steered by choosing library motions toward the goal) on the FLAT course")
     procs = {}
-    procs["record"] = start([exe("anymal_prior_sim", "record_bag"), str(out / "bag"), "--until-gone", "--discovery-timeout", "30"],
+    procs["record"] = start([ros2_run_path("anymal_prior_sim", "record_bag"), str(out / "bag"), "--until-gone", "--discovery-timeout", "30"],
                             out / "record.log", env)
-    procs["bridge"] = start([exe("anymal_prior_sim", "bridge"), "--ros-args", "-p", f"mode:={args.mode}", "-p", f"terrain:={terrain}",
+    procs["bridge"] = start([ros2_run_path("anymal_prior_sim", "bridge"), "--ros-args", "-p", f"mode:={args.mode}", "-p", f"terrain:={terrain}",
                              "-p", f"video_path:={out / 'run.mp4'}", "-p", "video_fps:=10.0", "-p", "use_sim_time:=false"],
                             out / "bridge.log", env)
-    procs["perception"] = start([exe("anymal_prior_policy", "perception"), "--ros-args", "-p", "use_sim_time:=true"],
+    procs["perception"] = start([ros2_run_path("anymal_prior_policy", "perception"), "--ros-args", "-p", "use_sim_time:=true"],
                                 out / "perception.log", env)
     policy_args = ["--ros-args", "-p", "use_sim_time:=true", "-p", f"lowlevel_path:={args.lowlevel}", "-p", f"control:={control}"]
     if student:
         policy_args += ["-p", f"student_path:={student}"]
-    procs["policy"] = start([exe("anymal_prior_policy", "policy"), *policy_args], out / "policy.log", env)
+    procs["policy"] = start([ros2_run_path("anymal_prior_policy", "policy"), *policy_args], out / "policy.log", env)
     rclpy.init(domain_id=domain)
     node = rclpy.create_node("demo_monitor")
     odom, states, joints = [], [], []
@@ -103,7 +99,7 @@ def main() -> int:
         t_start = to_seconds(odom[-1].header.stamp)
         p0 = odom[-1].pose.pose.position
         goal = (p0.x + args.goal[0], p0.y + args.goal[1])
-        sender = subprocess.run([exe("anymal_prior_policy", "send_goal"), "--frame", "odom", "--", f"{goal[0]:.4f}", f"{goal[1]:.4f}"],
+        sender = subprocess.run([ros2_run_path("anymal_prior_policy", "send_goal"), "--frame", "odom", "--", f"{goal[0]:.4f}", f"{goal[1]:.4f}"],
                                 env=env, capture_output=True, text=True, timeout=60)
         print(f"[demo] {sender.stdout.strip() or sender.stderr.strip()}")
         while True:

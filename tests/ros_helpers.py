@@ -12,7 +12,7 @@ import time
 from typing import Any, Callable
 
 import rclpy
-from ament_index_python.packages import get_package_prefix
+from anymal_prior_sim import node_utils
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -25,10 +25,10 @@ def unique_domain_id() -> int:
 
 
 def ros2_run_path(package: str, executable: str) -> str:
-    """Exactly where `ros2 run <package> <executable>` looks: <prefix>/lib/<package>/<executable>."""
-    path = pathlib.Path(get_package_prefix(package), "lib", package, executable)
-    assert path.is_file() and os.access(path, os.X_OK), f"{path} is not an executable"
-    return str(path)
+    """Where `ros2 run` looks (``node_utils.ros2_run_path``), asserted to be an executable."""
+    path = node_utils.ros2_run_path(package, executable)
+    assert os.path.isfile(path) and os.access(path, os.X_OK), f"{path} is not an executable"
+    return path
 
 
 def ros_env(domain_id: int) -> dict[str, str]:

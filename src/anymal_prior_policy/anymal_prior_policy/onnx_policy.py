@@ -12,19 +12,24 @@ import numpy as np
 from .manifest import ManifestError
 
 
+def session(path: str | pathlib.Path, threads: int = 1):
+    """An onnxruntime CPU session; a file it cannot load is refused with the file named."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = 1
+    try:
+        return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    except Exception as e:  # noqa: BLE001 - onnxruntime raises several types for a bad file
+        raise ManifestError(f"{path}: not a loadable ONNX model ({str(e).splitlines()[0][:200]})") from None
+
+
 class OnnxPolicy:
     """A feed-forward policy: observation [N, D] float32 -> action [N, A]."""
 
     def __init__(self, path: str | pathlib.Path, threads: int = 1):
-        import onnxruntime as ort
-
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        opts.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        except Exception as e:  # noqa: BLE001 - onnxruntime raises several types for a bad file
-            raise ManifestError(f"{path}: not a loadable ONNX model ({str(e).splitlines()[0][:200]})") from None
+        self.session = session(path, threads)
         inp = self.session.get_inputs()
         if len(inp) != 1:
             raise ManifestError(f"{path}: expected one input, the model has {[i.name for i in inp]}")

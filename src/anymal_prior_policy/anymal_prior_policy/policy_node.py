@@ -142,20 +142,22 @@ class PolicyNode(Node):
                                                          np.array([v.x, v.y, v.z]), np.array([w.x, w.y, w.z])))
         self._flush()
 
+    @staticmethod
+    def _extero(msg, values, size: int, what: str) -> Extero:
+        """A perception message as the core's input; a wrong size makes it invalid, never reshaped."""
+        v = np.asarray(values, dtype=np.float64)
+        t = to_seconds(msg.header.stamp)
+        if v.size != size:
+            return Extero(t, np.zeros(size), False, f"{v.size} {what}, expected {size}")
+        return Extero(t, v, bool(msg.valid), msg.status)
+
     def _on_scan(self, msg: FootHeightScan) -> None:
-        h = np.asarray(msg.heights, dtype=np.float64)
-        valid, status = bool(msg.valid), msg.status
-        if h.size != self.scan_points:
-            valid, status, h = False, f"{h.size} heights, expected {self.scan_points}", np.zeros(self.scan_points)
-        self.scans.add(to_seconds(msg.header.stamp), Extero(to_seconds(msg.header.stamp), h, valid, status))
+        e = self._extero(msg, msg.heights, self.scan_points, "heights")
+        self.scans.add(e.stamp, e)
         self._flush()
 
     def _on_sparse(self, msg: SparseLidarScan) -> None:
-        r = np.asarray(msg.ranges, dtype=np.float64)
-        valid, status = bool(msg.valid), msg.status
-        if r.size != self.cone_bins:
-            valid, status, r = False, f"{r.size} ranges, expected {self.cone_bins}", np.zeros(self.cone_bins)
-        self.sparse = Extero(to_seconds(msg.header.stamp), r, valid, status)
+        self.sparse = self._extero(msg, msg.ranges, self.cone_bins, "ranges")
         self._flush()
 
     def _on_goal(self, msg: PoseStamped) -> None:

@@ -23,7 +23,6 @@ import time
 
 import numpy as np
 import rclpy
-from ament_index_python.packages import get_package_prefix
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
@@ -31,6 +30,7 @@ from sensor_msgs.msg import JointState
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.bag_io import import_msg_type
+from anymal_prior_sim.node_utils import ros2_run_path
 from anymal_prior_sim.ros_msgs import to_seconds
 
 INPUTS = ("/joint_states", "/odom", "/perception/foot_scan", "/perception/sparse_lidar", "/goal_pose", "/cmd_vel",
@@ -80,7 +80,7 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
     inputs = [(topic, msg) for topic, msg in inputs if topic not in COMMANDS]
     domain = 150 + os.getpid() % 80
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    exe = pathlib.Path(get_package_prefix("anymal_prior_policy"), "lib", "anymal_prior_policy", "policy")
+    exe = ros2_run_path("anymal_prior_policy", "policy")
     log = tempfile.NamedTemporaryFile("w+", suffix=".policy.log", delete=False)
     proc = subprocess.Popen([str(exe), *node_args], env=env, stdout=log, stderr=subprocess.STDOUT)
     ctx = rclpy.Context()

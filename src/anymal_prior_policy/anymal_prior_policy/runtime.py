@@ -17,7 +17,7 @@ from anymal_prior_sim import robot as R
 from .latent import LatentParams, propagate
 from .manifest import LOWLEVEL_FORMAT, ManifestError, check_manifest, load_manifest
 from .observations import HIGHLEVEL_ACTION, lowlevel_policy, student_policy
-from .onnx_policy import OnnxPolicy
+from .onnx_policy import OnnxPolicy, session
 
 STUDENT_FORMAT = "anymal_prior.student_policy/1"
 
@@ -131,8 +131,6 @@ class Student:
     """The distilled high-level: GRU belief state owned here, reset on demand."""
 
     def __init__(self, folder: str | pathlib.Path, lowlevel: LowLevel, scan_points: int, cone_bins: int, threads: int = 1):
-        import onnxruntime as ort
-
         self.folder = pathlib.Path(folder)
         m = load_manifest(self.folder, STUDENT_FORMAT)
         check_manifest(m, student_expectations(scan_points, cone_bins))
@@ -141,12 +139,7 @@ class Student:
         check_manifest(m, identity)  # trained on this very prior and FLD
         self.manifest, self.layout = m, student_policy(scan_points, cone_bins)
         path = self.folder / m["files"]["policy"]["path"]
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads, opts.inter_op_num_threads = threads, 1
-        try:
-            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        except Exception as e:  # noqa: BLE001
-            raise ManifestError(f"{path}: not a loadable ONNX model ({str(e).splitlines()[0][:200]})") from None
+        self.session = session(path, threads)
         names = [i.name for i in self.session.get_inputs()]
         if names != ["obs", "h_in"]:
             raise ManifestError(f"{path}: inputs {names}, expected ['obs', 'h_in']")

@@ -44,6 +44,13 @@ class ThrottledLog:
             getattr(self.node.get_logger(), level)(text)
 
 
+def ros2_run_path(package: str, executable: str) -> str:
+    """Exactly where `ros2 run <package> <executable>` looks: <prefix>/lib/<package>/<executable>."""
+    from ament_index_python.packages import get_package_prefix
+
+    return os.path.join(get_package_prefix(package), "lib", package, executable)
+
+
 def spin_node(make: Callable[[], Node], name: str, fatal: tuple[type[Exception], ...] = (ConfigError,),
               args: list[str] | None = None) -> int:
     """The main of a node spun on the main thread: a construction error in ``fatal`` is logged and
@@ -69,4 +76,4 @@ def spin_node(make: Callable[[], Node], name: str, fatal: tuple[type[Exception],
     return 0
 
 
-__all__ = ["declare_validated", "ConfigError", "ThrottledLog", "spin_node"]
+__all__ = ["declare_validated", "ConfigError", "ThrottledLog", "ros2_run_path", "spin_node"]

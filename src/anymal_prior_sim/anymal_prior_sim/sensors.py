@@ -76,34 +76,26 @@ class LidarCaster:
         self._embree = TerrainRaycaster(model, threads) if caster == "embree" else None
         self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 and caster == "mujoco" else None
 
-    def _cast_mujoco(self, data: mujoco.MjData) -> None:
+    def _cast_mujoco(self, data: mujoco.MjData, idx: np.ndarray) -> np.ndarray:
         origin = data.site_xpos[self.site_id]
-        if origin[2] > self.terrain_top:
-            idx = np.flatnonzero(self._vec[:, 2] < 0.0)
-        else:
-            idx = np.arange(len(self._vec))
         bounds = np.linspace(0, len(idx), self._threads + 1).astype(int)
         parts = [idx[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
         cast = lambda ids: mujoco_cast(self.model, data, origin, self._vec[ids], self.pattern.max_range)[0]  # noqa: E731
         results = list(self._pool.map(cast, parts)) if self._pool is not None and len(parts) > 1 else [cast(p) for p in parts]
-        self._dist.fill(-1.0)
-        for ids, dist in zip(parts, results):
-            self._dist[ids] = dist
+        return np.concatenate(results) if results else np.zeros(0)
 
     def scan(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Returns (points in the sensor frame [K, 3] float32, ring index [K]) of the rays that hit."""
         rot = data.site_xmat[self.site_id].reshape(3, 3)
         np.matmul(self.pattern.directions, rot.T, out=self._vec)
+        origin = data.site_xpos[self.site_id]
+        # above the highest terrain point no upward ray can hit: exact, and half the rays
+        idx = np.flatnonzero(self._vec[:, 2] < 0.0) if origin[2] > self.terrain_top else np.arange(len(self._vec))
+        self._dist.fill(-1.0)
         if self._embree is not None:
-            origin = data.site_xpos[self.site_id]
-            if origin[2] > self.terrain_top:  # upward rays cannot hit: exact, and half the rays
-                down = np.flatnonzero(self._vec[:, 2] < 0.0)
-                self._dist.fill(-1.0)
-                self._dist[down] = self._embree.cast(origin, self._vec[down], self.pattern.max_range)
-            else:
-                self._dist[:] = self._embree.cast(origin, self._vec, self.pattern.max_range)
+            self._dist[idx] = self._embree.cast(origin, self._vec[idx], self.pattern.max_range)
         else:
-            self._cast_mujoco(data)
+            self._dist[idx] = self._cast_mujoco(data, idx)
         hit = (self._dist >= self.pattern.min_range) & (self._dist <= self.pattern.max_range)
         pts = self.pattern.directions[hit] * self._dist[hit, None]
         return pts.astype(np.float32), self.pattern.rings[hit]

@@ -90,11 +90,18 @@ class MujocoBatchBackend:
 
 
 def raw_steps_per_s(model: mujoco.MjModel, num_envs: int, nthread: int, steps: int = 200) -> float:
-    """Physics alone on the same worlds (for the benchmark): steps of all envs per second."""
+    """Physics alone on the same worlds (for the benchmark): steps of all envs per second, the robots
+    held by the actuator model's standing torques refreshed once per 4 steps (torque motors: zero
+    control would let them collapse, which is not the stepping being compared)."""
     import time
 
     b = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
+    qpos, qvel, ctrl = (b.bind(k) for k in ("qpos", "qvel", "ctrl"))
+    qadr = np.array([model.joint(j).qposadr[0] for j in R.JOINT_NAMES])
+    vadr = np.array([model.joint(j).dofadr[0] for j in R.JOINT_NAMES])
+    act, ids = R.Actuation(), np.array([model.actuator(j).id for j in R.JOINT_NAMES])
     t0 = time.perf_counter()
     for _ in range(steps // 4):
+        ctrl[:, ids], _ = act.torque(R.DEFAULT_Q, qpos[:, qadr], qvel[:, vadr])
         b.step(nstep=4)
     return num_envs * (steps // 4) * 4 / (time.perf_counter() - t0)

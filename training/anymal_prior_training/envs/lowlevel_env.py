@@ -115,11 +115,13 @@ class LowLevelEnv(VecEnv):
 
     def reset_envs(self, ids: np.ndarray) -> None:
         """Reference state initialisation: a random clip and frame, the robot in that pose and motion."""
-        e = self.cfg["env"]
+        self._sample_motion(ids)
+        self.propagated[ids] = self.rng.random(len(ids)) < self.cfg["env"]["propagated_fraction"]
+        self.reset_envs_to(ids)
+
+    def _sample_motion(self, ids: np.ndarray) -> None:
         self.clip[ids] = self.rng.integers(0, len(self.lib), len(ids))
         self.frame[ids] = self.rng.integers(0, self.lib.period[self.clip[ids]])
-        self.propagated[ids] = self.rng.random(len(ids)) < e["propagated_fraction"]
-        self.reset_envs_to(ids)
 
     def _start_latent(self, ids: np.ndarray) -> None:
         """Encode the latent at the (new) motion's current frame; propagated envs hold f, a, b from here,
@@ -154,8 +156,7 @@ class LowLevelEnv(VecEnv):
         """Mid-episode motion switches: a new random clip and frame, the robot left as it is."""
         ids = np.flatnonzero(self.episode_length_buf.numpy() >= self.next_switch)
         if len(ids):
-            self.clip[ids] = self.rng.integers(0, len(self.lib), len(ids))
-            self.frame[ids] = self.rng.integers(0, self.lib.period[self.clip[ids]])
+            self._sample_motion(ids)
             self._start_latent(ids)
 
     def reset_envs_to(self, ids: np.ndarray) -> None:
