@@ -7,8 +7,9 @@ VENV="${VENV:-$ROOT/.venv}"
 PY="${PYTHON:-python3}"
 cd "$ROOT"
 
-# 1. Debian packages: open3d needs libusb at import time.
-DEBS="libusb-1.0-0"
+# 1. Debian packages: open3d needs libusb at import time; MuJoCo's headless rendering (demo video,
+#    render) needs EGL with a Mesa driver. Present on this image; installed where missing.
+DEBS="libusb-1.0-0 libegl1 libegl-mesa0"
 missing=""
 for d in $DEBS; do dpkg -s "$d" >/dev/null 2>&1 || missing="$missing $d"; done
 if [ -n "$missing" ]; then
