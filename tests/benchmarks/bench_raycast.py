@@ -2,11 +2,13 @@
 and training's batched sparse cone (N robots x 288 rays in one call).
 
 Run: source scripts/env.sh && python tests/benchmarks/bench_raycast.py [--robots 512] [--repeats 30]
+     python tests/benchmarks/bench_raycast.py --agreement 30   # rays where Embree and mj_multiRay differ
 """
 
 from __future__ import annotations
 
 import argparse
+import pathlib
 import sys
 import time
 
@@ -30,11 +32,46 @@ def percentiles(fn, repeats: int) -> tuple[float, float]:
     return float(np.percentile(ts, 50) * 1e3), float(np.percentile(ts, 99) * 1e3)
 
 
+def agreement(seeds: int) -> None:
+    """Per terrain, 3 random poses x ``seeds`` (the test's pose sampler, 1-deg pattern): how many rays
+    hit in one caster only or differ by more than 1e-4 m, and the largest difference."""
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+    from test_raycast import PATTERN, _poses, _rot
+
+    from anymal_prior_sim.mjcf import build_model
+    from anymal_prior_sim.raycast import mujoco_cast
+    from anymal_prior_sim.terrain import generate
+
+    print(f"rays that differ, {3 * seeds} poses x {PATTERN.num_rays} rays per terrain")
+    for name in TERRAIN_NAMES:
+        terrain = generate(name, 0.8, seed=3)
+        model = build_model(terrain)
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        caster = TerrainRaycaster(model, threads=1)
+        bad, worst = 0, 0.0
+        for seed in range(seeds):
+            for o, yaw, pitch in zip(*_poses(terrain, np.random.default_rng(seed))):
+                dirs = PATTERN.directions @ _rot(yaw, pitch).T
+                ref, _ = mujoco_cast(model, data, o, dirs, PATTERN.max_range)
+                ref[ref > PATTERN.max_range] = -1.0
+                got = caster.cast(o, dirs, PATTERN.max_range)
+                both = (ref >= 0) & (got >= 0)
+                d = np.abs(got - ref)[both]
+                bad += int(((ref >= 0) != (got >= 0)).sum() + (d > 1e-4).sum())
+                worst = max(worst, float(d.max()) if len(d) else 0.0)
+        print(f"{name:16s} {bad:3d} rays, largest distance difference {worst:.2e} m")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--robots", type=int, default=512)
+    ap.add_argument("--agreement", type=int, default=0, metavar="SEEDS", help="only the agreement check")
     args = ap.parse_args()
+    if args.agreement:
+        agreement(args.agreement)
+        return 0
     pattern = LidarPattern()
     print(f"full VLP-16 scan, {pattern.num_rays} rays from the spawn pose, p50 / p99 [ms]")
     print(f"{'terrain':16s} {'mj_multiRay 1 thr':>18s} {'mj_multiRay 2 thr':>18s} {'Embree 1 thr':>14s} {'Embree 2 thr':>14s}")
