@@ -46,8 +46,8 @@ def stack(request):
     bridge = Process("anymal_prior_sim", "bridge", bridge_args(mode="lockstep", terrain="flat", lidar_azimuth_resolution_deg=1.0),
                      domain)
     perception = Process("anymal_prior_policy", "perception", [], domain)
-    policy = Process("anymal_prior_policy", "policy", bridge_args(lowlevel_path=str(lowlevel), control="motion", **extra),
-                     domain)
+    policy = Process("anymal_prior_policy", "policy", bridge_args(lowlevel_path=str(lowlevel), control="motion",
+                                                                  use_sim_time=True, **extra), domain)
     probe = Probe(domain)
     try:
         odom = probe.collect(Odometry, "/odom")
@@ -111,7 +111,10 @@ def test_a_lockstep_run_replays_through_a_fresh_policy_node(tiny_exports, tmp_pa
     rec = Process("anymal_prior_sim", "record_bag", [str(bag), "--until-gone", "--discovery-timeout", "30"], domain)
     bridge = Process("anymal_prior_sim", "bridge", bridge_args(mode="lockstep", terrain="flat", lidar_enabled=False,
                                                                elevation_map_enabled=False), domain)
-    node_args = bridge_args(lowlevel_path=str(tiny_exports["lowlevel"]), control="motion")
+    # on the bridge's clock, as a user runs it: the watchdog then measures silence in simulated time
+    # and never fires while the lock-step bridge waits on a slow machine (on wall time it did, and the
+    # safe stop it published was not in the bag)
+    node_args = bridge_args(lowlevel_path=str(tiny_exports["lowlevel"]), control="motion", use_sim_time=True)
     probe = Probe(domain)
     policy = None
     try:
