@@ -25,6 +25,7 @@ setup(
             "render = anymal_prior_sim.render_cli:main",
             "record_bag = anymal_prior_sim.bag_record:main",
             "play_bag = anymal_prior_sim.bag_play:main",
+            "reindex_bag = anymal_prior_sim.bag_reindex:main",
         ],
     },
 )

@@ -189,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--resume", default=None, help="checkpoint to continue from")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--reset-std", type=float, default=None, metavar="STD",
+                   help="after --resume, set the action noise std to STD: a converged policy's noise "
+                        "(~0.1) is too small to discover motions it never learned")
     t.add_argument("--threads", type=int, default=None, help="torch and physics threads (default: the config's nthread)")
     t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
                    help="override config values, e.g. ppo.num_learning_epochs=2 (checked like the file)")
@@ -217,6 +220,13 @@ def main(argv: list[str] | None = None) -> int:
                     if slim else None)
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
               + (" (weights only: new optimizer state)" if slim else ""))
+    if args.reset_std is not None:
+        if not args.resume:
+            ap.error("--reset-std only applies with --resume")
+        dist = runner.alg.actor.distribution
+        with torch.no_grad():
+            dist.std_param.fill_(args.reset_std)
+        print(f"action noise std reset to {args.reset_std}")
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 

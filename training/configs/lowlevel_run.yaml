@@ -4,6 +4,11 @@
 #    i.e. -320 per second against at most +5 per second for all tracking terms together (measured in
 #    the first iterations: -733/s vs +1.3/s). Here: only force above 100 N, weight -1e-5.
 #  - joint_acc -7e-5 sum qdd^2: -110/s at the start of training. Here: legged_gym's ANYmal value -2.5e-7.
+#  - lin_vel_tracking sigma 0.25 (paper 1) and ang_vel_tracking scale 4 (paper 0.8): with the paper's
+#    kernels a robot that stands still keeps 85 % of the linear term against a 0.4 m/s backward or
+#    sideways reference (2 exp(-0.16) = 1.70 of 2.0) and 32 % of the angular one against a 1.2 rad/s
+#    turn; the prior trained on them (iteration 4750) stood still on every non-forward clip. Here
+#    standing keeps 53 % and 0.3 %.
 #  - num_learning_epochs 2 instead of 5: chosen by return per wall second on this CPU (README).
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
@@ -28,8 +33,8 @@ env:
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
 
 rewards:
-  lin_vel_tracking:   {weight: 2.0, sigma: 1.0}        # 2 exp(-|v - v_ref|^2)
-  ang_vel_tracking:   {weight: 0.8, scale: 0.8}        # 0.8 exp(-0.8 |w - w_ref|^2)
+  lin_vel_tracking:   {weight: 2.0, sigma: 0.25}       # paper 2 exp(-|v - v_ref|^2): see header
+  ang_vel_tracking:   {weight: 0.8, scale: 4.0}        # paper 0.8 exp(-0.8 |w - w_ref|^2): see header
   joint_pos_tracking: {weight: 1.4, scale: 2.0}        # 1.4 exp(-2 sum (q - q_ref)^2)
   gravity_tracking:   {weight: 0.8, scale: 3.0}        # 0.8 exp(-3 |g - g_ref|^2)
   action_rate:        {weight: -0.005}                 # -0.005 sum (a_t - a_t-1)^2

@@ -25,11 +25,10 @@ import numpy as np
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.bag_io import import_msg_type
+from anymal_prior_sim.bag_io import BagError, bag_messages, import_msg_type, open_bag
 from anymal_prior_sim.node_utils import ros2_run_path
 from anymal_prior_sim.ros_msgs import to_seconds
 
@@ -38,21 +37,13 @@ INPUTS = ("/joint_states", "/odom", "/perception/foot_scan", "/perception/sparse
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
-class BagError(ValueError):
-    pass
-
-
 COMMANDS = ("/goal_pose", "/cmd_vel", "/policy/motion")
 
 
 def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarray], dict[float, int]]:
     """(inputs in recorded order as (topic, message), recorded targets by stamp in JOINT_NAMES order,
     the policy's command count at each tick)."""
-    try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as e:  # noqa: BLE001 - rosbags raises several types for a bad bag
-        raise BagError(f"{path}: not a readable rosbag2 bag ({e})") from None
+    reader = open_bag(path)
     try:
         topics = {c.topic: c for c in reader.connections}
         for need in ("/joint_states", "/odom", "/joint_targets", "/policy/state"):
@@ -61,8 +52,11 @@ def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarra
         conns = [c for c in reader.connections if c.topic in INPUTS or c.topic in ("/joint_targets", "/policy/state")]
         types = {c.id: import_msg_type(c.msgtype) for c in conns}
         inputs, targets, counts = [], {}, {}
-        for conn, _, data in reader.messages(connections=conns):
-            msg = deserialize_message(bytes(data), types[conn.id])
+        for conn, _, data in bag_messages(reader, conns, path):
+            try:
+                msg = deserialize_message(bytes(data), types[conn.id])
+            except Exception as e:  # noqa: BLE001 - rclpy raises several types for bad CDR
+                raise BagError(f"{path}: a {conn.topic} message does not deserialise as {conn.msgtype} ({e})") from None
             if conn.topic == "/joint_targets":
                 targets[round(to_seconds(msg.header.stamp), 6)] = R.reorder(np.array(msg.position), msg.name)
             elif conn.topic == "/policy/state":

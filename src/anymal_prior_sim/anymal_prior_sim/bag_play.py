@@ -9,9 +9,7 @@ import time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosbags.rosbag2 import Reader
-
-from .bag_io import import_msg_type
+from .bag_io import BagError, bag_messages, import_msg_type, open_bag
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -23,11 +21,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="[s] wait up to this long for a subscriber on every played topic first")
     args = ap.parse_args(argv)
 
+    try:
+        reader = open_bag(args.bag)
+    except BagError as e:
+        print(f"play_bag: {e}", file=sys.stderr)
+        return 1
     rclpy.init()
     node = Node("bag_player")
     n = 0
     try:
-        with Reader(args.bag) as reader:
+        with reader:
             conns = [c for c in reader.connections if args.topics is None or c.topic in args.topics]
             if not conns:
                 node.get_logger().error(f"no matching topics in {args.bag}: {[c.topic for c in reader.connections]}")
@@ -42,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
             while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
                 rclpy.spin_once(node, timeout_sec=0.05)
             t_bag0, t_wall0, n = None, time.monotonic(), 0
-            for conn, t, data in reader.messages(connections=conns):
+            for conn, t, data in bag_messages(reader, conns, args.bag):
                 if t_bag0 is None:
                     t_bag0 = t
                 if args.rate > 0:
@@ -52,6 +55,9 @@ def main(argv: list[str] | None = None) -> int:
                 pubs[conn.id].publish(bytes(data))
                 n += 1
             node.get_logger().info(f"played {n} messages from {args.bag}")
+    except BagError as e:
+        node.get_logger().error(str(e))
+        return 1
     except KeyboardInterrupt:
         node.get_logger().info(f"interrupted after {n} messages")
         return 130

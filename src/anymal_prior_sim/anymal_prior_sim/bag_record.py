@@ -5,6 +5,11 @@ matches each topic's offered reliability, so nothing a reliable publisher sends 
 Subscribes to each requested topic as soon as it has a publisher (as `ros2 bag record` does).
 Stops on Ctrl-C/SIGTERM, after --duration, or (--until-gone) when every recorded topic lost its
 publishers.
+
+Crash safety: every ``--flush-interval`` seconds (default 0.5) all messages received so far are put
+in the file as complete records (``bag_io.flush``). A recorder killed outright (SIGKILL, power to
+the process gone) therefore loses at most the last flush interval of messages, and
+``reindex_bag`` turns what it left into a readable bag.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from .bag_io import bag_qos, import_msg_type, typestore_for
+from .bag_io import bag_qos, flush, import_msg_type, typestore_for
 
 DEFAULT_TOPICS = ["/clock", "/joint_states", "/imu/data", "/odom", "/lidar/points", "/elevation_map",
                   "/foot_contacts", "/joint_targets", "/perception/foot_scan", "/perception/sparse_lidar",
@@ -34,8 +39,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     ap.add_argument("--discovery-timeout", type=float, default=10.0, help="[s] give up if no topic appears")
     ap.add_argument("--duration", type=float, default=0.0, help="[s] wall time to record; 0 = until stopped")
+    ap.add_argument("--flush-interval", type=float, default=0.5,
+                    help="[s] most a crash can lose: everything older is in the file (0 < value <= 60)")
     ap.add_argument("--until-gone", action="store_true", help="stop once all recorded publishers are gone")
     args = ap.parse_args(argv)
+    if not 0.0 < args.flush_interval <= 60.0:
+        ap.error(f"--flush-interval: expected seconds in (0, 60], got {args.flush_interval}")
 
     # Ctrl-C and SIGTERM end the loop, which then closes the bag; rclpy's own handler would shut the
     # context down under a spin and lose the messages still queued.
@@ -68,9 +77,13 @@ def main(argv: list[str] | None = None) -> int:
     # Like `ros2 bag record`: poll the graph and subscribe to each requested topic once it has a publisher.
     t0 = time.monotonic()
     next_poll = 0.0
+    next_flush = t0 + args.flush_interval
     try:
         while rclpy.ok() and not stop["flag"]:
             now = time.monotonic()
+            if now >= next_flush:
+                flush(writer)
+                next_flush = now + args.flush_interval
             if now >= next_poll and len(counts) < len(args.topics):
                 next_poll = now + 0.05
                 for name, types in node.get_topic_names_and_types():
