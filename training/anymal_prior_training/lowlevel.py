@@ -30,6 +30,7 @@ from anymal_prior_policy.runtime import lowlevel_expectations
 from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
 
 from . import config as cfgmod
+from .checkpoints import load_checkpoint
 from .envs.lowlevel_env import LowLevelEnv
 from .envs.motion_library import MotionLibrary
 from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT
@@ -141,6 +142,7 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: path
     """ONNX policy + manifest (what the policy node checks before it runs anything) + weights."""
     from rsl_rl.runners import OnPolicyRunner
 
+    load_checkpoint(checkpoint, ("actor_state_dict", "critic_state_dict"))  # refused here, not unpickled below
     env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=2)), fld_dir, data)
     runner = OnPolicyRunner(env, runner_config(cfg), log_dir=None, device="cpu")
     infos = runner.load(str(checkpoint))
@@ -170,7 +172,7 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: path
     }
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
     # weights to resume training from, without the optimizer state (a third of the size)
-    ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    ck = load_checkpoint(checkpoint, ("actor_state_dict", "critic_state_dict"))
     torch.save({k: v for k, v in ck.items() if "optimizer" not in k}, out / "checkpoint.pt")
     return manifest
 
@@ -214,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "config.json").write_text(json.dumps(cfg, indent=1))
     runner = OnPolicyRunner(env, runner_config(cfg), log_dir=str(out), device="cpu")
     if args.resume:
-        ck = torch.load(args.resume, map_location="cpu", weights_only=False)
+        ck = load_checkpoint(args.resume, ("actor_state_dict", "critic_state_dict"))  # no pickle past this check
         slim = "optimizer_state_dict" not in ck  # an exported checkpoint.pt: weights only, fresh optimizer
         runner.load(args.resume, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True}
                     if slim else None)

@@ -13,5 +13,5 @@ string motion                 # library motion being played; "student" in goal c
 float32[] latent_command      # latent fed to the prior: per FLD channel (phase [cycles], frequency [Hz], amplitude, offset)
 string[] joint_names          # order of joint_residuals
 float32[] joint_residuals     # [rad-scaled action] high-level residual added to the low-level joint action
-float32 goal_distance         # [m] planar distance from base to goal; NaN without a goal
+float32 goal_distance         # [m] planar distance from base to goal; -1 without a goal (nothing published is NaN)
 uint32 command_count          # goal, cmd_vel and motion messages received so far, refused ones included: a replay applies them at the same ticks

@@ -108,6 +108,10 @@ class Perception(Node):
             self.warn("warning", f"ignoring /odom in frame '{msg.header.frame_id}' -> '{msg.child_frame_id}', "
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
             return
+        pos, quat = pose_of(msg)
+        if not (np.isfinite(pos).all() and np.isfinite(quat).all()) or np.linalg.norm(quat) < 1e-6:
+            self.warn("warning", f"ignoring /odom with a non-finite or zero pose ({pos}, {quat})")
+            return
         self.odoms.add(to_seconds(msg.header.stamp), msg)
         self._flush()
 

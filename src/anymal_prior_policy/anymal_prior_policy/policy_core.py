@@ -80,7 +80,7 @@ class TickResult:
     status: str
     latent_command: np.ndarray = field(default_factory=lambda: np.zeros(0))
     residual: np.ndarray = field(default_factory=lambda: np.zeros(R.NUM_JOINTS))
-    goal_distance: float = float("nan")
+    goal_distance: float = -1.0  # no goal (PolicyState: nothing published is NaN)
     motion: str = ""
 
 

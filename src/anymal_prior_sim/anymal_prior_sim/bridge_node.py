@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 
 import numpy as np
 import rclpy
@@ -139,7 +140,12 @@ class SimBridge(Node):
 
     def _reset(self, req: ResetRobot.Request, res: ResetRobot.Response) -> ResetRobot.Response:
         xy = None if req.use_spawn else (req.x, req.y)
-        self.sim.reset(xy, req.yaw)
+        try:
+            self.sim.reset(xy, req.yaw)
+        except ValueError as e:
+            self.get_logger().error(f"/sim/reset refused: {e}")
+            res.success, res.message = False, str(e)
+            return res
         self.gate.reset()
         res.success, res.message = True, f"reset at {tuple(np.round(self.sim.base_state().position, 3))}"
         self._publish_state()
@@ -153,6 +159,7 @@ class SimBridge(Node):
         try:
             self.sim.set_terrain(req.name, req.difficulty, req.seed)
         except ValueError as e:
+            self.get_logger().error(f"/sim/set_terrain refused: {e}")
             res.success, res.message = False, str(e)
             return res
         self.gate.reset()
@@ -226,13 +233,16 @@ class SimBridge(Node):
 
     def run(self, executor: SingleThreadedExecutor) -> None:
         mode, duration = self.p["mode"], self.p["duration_s"]
-        self.spinner = threading.Thread(target=executor.spin, name="ros-executor", daemon=True)
+        self.spin_error: BaseException | None = None
+        self.spinner = threading.Thread(target=self._spin, args=(executor,), name="ros-executor", daemon=True)
         self.spinner.start()
         with self.lock:
             self._publish_state()
         subs_seen = 0
         self.wall0, self.sim0 = time.monotonic(), self.sim.time
         while rclpy.ok() and (duration <= 0 or self.sim.time < duration - 1e-9):
+            if self.spin_error is not None:  # no callbacks run any more: stop, do not run on deaf
+                raise CallbackError(f"a callback raised {type(self.spin_error).__name__}: {self.spin_error}")
             if mode == "lockstep":
                 got = self._command.wait(timeout=0.05)
                 n = self.pub_joints.get_subscription_count()
@@ -250,10 +260,23 @@ class SimBridge(Node):
                 if lag > 0:
                     time.sleep(lag)  # pacing to the wall clock
 
+    def _spin(self, executor: SingleThreadedExecutor) -> None:
+        try:
+            executor.spin()
+        except ExternalShutdownException:
+            pass
+        except Exception as e:  # noqa: BLE001 - reported, and the main loop stops the bridge
+            self.get_logger().fatal("executor thread died:\n" + traceback.format_exc())
+            self.spin_error = e
+
     def close(self) -> None:
         if self.video is not None:
             self.video.close()
             self.renderer.close()
+
+
+class CallbackError(RuntimeError):
+    """A subscription or service callback raised: the bridge stops rather than run deaf."""
 
 
 def _interrupt(signum: int, frame) -> None:
@@ -276,10 +299,14 @@ def main(args: list[str] | None = None) -> int:
         return 2
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    code = 0
     try:
         node.run(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except CallbackError as e:
+        node.get_logger().fatal(f"stopping: {e}")
+        code = 1
     finally:
         node.close()
         executor.shutdown(timeout_sec=5.0)  # wakes the executor thread's wait and ends its spin
@@ -294,7 +321,7 @@ def main(args: list[str] | None = None) -> int:
                                f"rejected {node.gate.rejected}")
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == "__main__":

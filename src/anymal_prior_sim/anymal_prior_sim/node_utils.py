@@ -41,7 +41,18 @@ class ThrottledLog:
         now = time.monotonic()
         if now - self._last.get(text, -1e9) >= self.period:
             self._last[text] = now
-            getattr(self.node.get_logger(), level)(text)
+            # one call site per severity: rclpy raises "Logger severity cannot be changed between
+            # calls" when one line logs at two severities (found by the fuzz test: it killed the
+            # bridge's executor thread)
+            log = self.node.get_logger()
+            if level == "error":
+                log.error(text)
+            elif level == "warning":
+                log.warning(text)
+            elif level == "info":
+                log.info(text)
+            else:
+                raise ValueError(f"ThrottledLog: level {level!r}, expected 'error', 'warning' or 'info'")
 
 
 def ros2_run_path(package: str, executable: str) -> str:

@@ -10,6 +10,8 @@ HAA, HFE, KFE. Data from tools with another order must be mapped *by name* with 
 
 from __future__ import annotations
 
+from collections import Counter
+
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
@@ -136,6 +138,11 @@ def as_array(values: Mapping[str, float], names: Sequence[str] = JOINT_NAMES) ->
     return np.array([values[n] for n in names], dtype=np.float64)
 
 
+def _few(names: list[str], shown: int = 12) -> str:
+    """A list for an error message, cut after ``shown`` names (a fuzzed message may carry 50,000)."""
+    return str(names) if len(names) <= shown else f"{names[:shown]} and {len(names) - shown} more"
+
+
 def reorder(values: np.ndarray, from_names: Sequence[str], to_names: Sequence[str] = JOINT_NAMES) -> np.ndarray:
     """Map the last axis of ``values`` from one joint order to another, by name.
 
@@ -143,12 +150,13 @@ def reorder(values: np.ndarray, from_names: Sequence[str], to_names: Sequence[st
     """
     from_names = list(from_names)
     if len(set(from_names)) != len(from_names):
-        dup = sorted({n for n in from_names if from_names.count(n) > 1})
-        raise ValueError(f"duplicate joint names: {dup}")
-    unknown = sorted(set(from_names) - set(to_names))
-    missing = [n for n in to_names if n not in from_names]
+        dup = sorted(n for n, k in Counter(from_names).items() if k > 1)
+        raise ValueError(f"duplicate joint names: {_few(dup)}")
+    present = set(from_names)
+    unknown = sorted(present - set(to_names))
+    missing = [n for n in to_names if n not in present]
     if unknown or missing:
-        raise ValueError(f"joint names do not match: unknown {unknown}, missing {missing}")
+        raise ValueError(f"joint names do not match: unknown {_few(unknown)}, missing {_few(missing)}")
     values = np.asarray(values)
     if values.shape[-1] != len(from_names):
         raise ValueError(f"{values.shape[-1]} values for {len(from_names)} joint names")

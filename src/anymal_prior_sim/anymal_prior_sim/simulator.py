@@ -41,6 +41,9 @@ class BaseState:
     ang_vel_body: np.ndarray  # [rad/s] in the base frame
 
 
+RESET_MARGIN_M = 5.0  # resets may land on the ground plane around the terrain, not kilometres away
+
+
 class Simulator:
     """One MuJoCo world. ``step_control`` advances one policy period (``timing.decimation`` physics steps)."""
 
@@ -72,8 +75,17 @@ class Simulator:
     def reset(self, xy: tuple[float, float] | None = None, yaw: float = 0.0) -> None:
         """Default pose, standing just above the terrain at ``xy`` (default: the spawn point).
 
-        Simulation time keeps running: /clock never jumps back for nodes using sim time.
+        Simulation time keeps running: /clock never jumps back for nodes using sim time. A pose that
+        is not finite, or off the terrain by more than RESET_MARGIN_M, raises ValueError before
+        anything changes.
         """
+        if not np.isfinite(yaw) or (xy is not None and not np.isfinite(xy).all()):
+            raise ValueError(f"reset pose must be finite, got xy={xy}, yaw={yaw}")
+        if xy is not None:
+            x0, x1, y0, y1 = self.terrain.extent
+            if not (x0 - RESET_MARGIN_M <= xy[0] <= x1 + RESET_MARGIN_M and y0 - RESET_MARGIN_M <= xy[1] <= y1 + RESET_MARGIN_M):
+                raise ValueError(f"reset position ({xy[0]:g}, {xy[1]:g}) is more than {RESET_MARGIN_M:g} m off the "
+                                 f"terrain (x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}])")
         m, d = self.model, self.data
         now = d.time
         mujoco.mj_resetData(m, d)

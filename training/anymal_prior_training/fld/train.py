@@ -22,6 +22,7 @@ from tqdm import tqdm
 from anymal_prior_sim.params import Spec
 
 from .. import config as cfgmod
+from ..checkpoints import CheckpointError, load_checkpoint
 from ..motion import clip as C
 from ..motion import gaits
 from .data import all_windows, make_windows, normalisation, resolve_channels
@@ -100,13 +101,16 @@ def holdout_loss(model: FLD, w, n: int, decay: float) -> float:
 
 
 def load_model(path: str | pathlib.Path) -> tuple[FLD, dict]:
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = load_checkpoint(path, ("format", "state_dict", "config", "channels"))
     if ck.get("format") != FORMAT:
         raise ValueError(f"{path}: not an FLD checkpoint of format {FORMAT}")
     cfg = ck["config"]
     model = FLD(len(ck["channels"]), cfg["segment_length"], cfg["latent_channels"], cfg["hidden_channels"],
                 cfg["step_time_s"])
-    model.load_state_dict(ck["state_dict"])
+    try:
+        model.load_state_dict(ck["state_dict"])
+    except RuntimeError as e:
+        raise CheckpointError(f"{path}: weights do not fit the FLD its config describes ({str(e).splitlines()[0]})") from None
     model.eval()
     return model, ck
 
