@@ -183,7 +183,7 @@ class PolicyCore:
             self.cmd_vel = (now, self.cmd_vel[1])
         rot = R.quat_wxyz_to_matrix(odom.quat_wxyz)
         prop = Proprio(odom.lin_vel, odom.ang_vel, -rot[2, :], joints.position, joints.velocity)
-        dist = float("nan")
+        dist = -1.0  # no goal
         goal_b = None
         if self.goal is not None:
             goal_b = goal_in_base(self.goal, odom)
