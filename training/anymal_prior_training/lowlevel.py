@@ -47,7 +47,7 @@ ENV_SCHEMA = {
     "push_max_vel": Spec(float, 0.0, 10.0), "min_base_height": Spec(float, 0.0, 2.0), "max_tilt": Spec(float, 0.0, 1.0),
     "reset_yaw_range": Spec(float, 0.0, 3.1416), "propagated_fraction": Spec(float, 0.0, 1.0),
     "latent_noise_phase": Spec(float, 0.0, 0.5), "latent_noise_fab": Spec(float, 0.0, 10.0),
-    "switch_interval_s": Spec(list, 0.0, 3600.0, item=float, min_len=2),
+    "switch_interval_s": Spec(list, 0.0, 3600.0, item=float, min_len=2), "sampling_floor": Spec(float, 0.0, 1.0),
 }
 PPO_SCHEMA = {
     "hidden_dims": Spec(list, 1, 4096, item=int, min_len=1), "num_steps_per_env": Spec(int, 1, 10000),

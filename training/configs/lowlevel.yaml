@@ -20,6 +20,7 @@ env:
   latent_noise_phase: 0.005    # [cycles] per step, propagated latents
   latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
+  sampling_floor: 1.0          # share of motions drawn uniformly; the rest by tracking error (1.0: all uniform)
 
 rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 1.0}        # 2 exp(-|v - v_ref|^2)

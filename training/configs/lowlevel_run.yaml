@@ -9,6 +9,9 @@
 #    sideways reference (2 exp(-0.16) = 1.70 of 2.0) and 32 % of the angular one against a 1.2 rad/s
 #    turn; the prior trained on them (iteration 4750) stood still on every non-forward clip. Here
 #    standing keeps 53 % and 0.3 %.
+#  - sampling_floor 0.3: motions are drawn 30 % uniformly and 70 % in proportion to each clip's
+#    running velocity-tracking error. Uniform sampling left the clips the prior could not yet do
+#    (turning, backward, sideways: it stood still on them) at their 1/34 share each.
 #  - num_learning_epochs 2 instead of 5: chosen by return per wall second on this CPU (README).
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
@@ -31,6 +34,7 @@ env:
   latent_noise_phase: 0.005    # [cycles] per step, propagated latents
   latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
+  sampling_floor: 0.3          # 30 % uniform, 70 % in proportion to each clip's velocity error: see header
 
 rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 0.25}       # paper 2 exp(-|v - v_ref|^2): see header

@@ -62,6 +62,10 @@ class LowLevelEnv(VecEnv):
         self.propagated = np.zeros(n, dtype=bool)
         self.latent_state = library.latent_at(self.clip, self.frame)
         self.next_switch = np.zeros(n, dtype=np.int64)
+        # running velocity-tracking error per clip, and per environment over its current motion
+        self.clip_error = np.ones(len(library))
+        self.motion_error = np.zeros(n)
+        self.motion_steps = np.zeros(n, dtype=np.int64)
         self.state = self.backend.read()
         self.last_joint_vel = np.zeros((n, 12))
         self.last_foot_pos = self.state["foot_pos"].copy()
@@ -89,6 +93,9 @@ class LowLevelEnv(VecEnv):
                         foot_vel, self.last_foot_vel, s["foot_force"], s["thigh_contact"], s["shank_contact"],
                         ref, self.actuation.effort_limit, s["torque_demand"])
         reward = self.rewards.compute(data)
+        self.motion_error += np.sum((base["lin_vel"][:, :2] - ref["lin_vel"][:, :2]) ** 2, -1) + \
+            (base["ang_vel"][:, 2] - ref["ang_vel"][:, 2]) ** 2
+        self.motion_steps += 1
         # tilted beyond asin(max_tilt) from upright, upside down included
         tilted = -base["gravity"][:, 2] < np.sqrt(1.0 - e["max_tilt"] ** 2)
         fell = (s["qpos"][:, 2] < e["min_base_height"]) | tilted | s["base_contact"]
@@ -101,6 +108,7 @@ class LowLevelEnv(VecEnv):
             ep_s = self.episode_length_buf.numpy()[ids] * self.dt
             extras["log"].update(self.rewards.pop_episode_sums(ids, ep_s))
             extras["log"]["Episode/fall_rate"] = float(fell[ids].mean())
+            extras["log"]["Sampling/max_clip_share"] = float(self.clip_error.max() / self.clip_error.sum())
             self.reset_envs(ids)
         self._switch_motions()
         self._push()
@@ -120,7 +128,15 @@ class LowLevelEnv(VecEnv):
         self.reset_envs_to(ids)
 
     def _sample_motion(self, ids: np.ndarray) -> None:
-        self.clip[ids] = self.rng.integers(0, len(self.lib), len(ids))
+        """A new clip: ``sampling_floor`` of the draws uniform, the rest in proportion to each clip's
+        running velocity-tracking error (what the policy cannot do yet is practised more)."""
+        done = ids[self.motion_steps[ids] >= 25]
+        for c, err in zip(self.clip[done], self.motion_error[done] / self.motion_steps[done]):
+            self.clip_error[c] = 0.95 * self.clip_error[c] + 0.05 * err
+        self.motion_error[ids], self.motion_steps[ids] = 0.0, 0
+        floor = self.cfg["env"]["sampling_floor"]
+        p = floor / len(self.lib) + (1.0 - floor) * self.clip_error / self.clip_error.sum()
+        self.clip[ids] = self.rng.choice(len(self.lib), len(ids), p=p / p.sum())
         self.frame[ids] = self.rng.integers(0, self.lib.period[self.clip[ids]])
 
     def _start_latent(self, ids: np.ndarray) -> None:
