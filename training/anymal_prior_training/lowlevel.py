@@ -194,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--reset-std", type=float, default=None, metavar="STD",
                    help="after --resume, set the action noise std to STD: a converged policy's noise "
                         "(~0.1) is too small to discover motions it never learned")
+    t.add_argument("--device", default="cpu", help="torch device of the policy update; 'cuda' under torchrun is "
+                   "this rank's GPU (the environment itself runs on the CPU)")
     t.add_argument("--threads", type=int, default=None, help="torch and physics threads (default: the config's nthread)")
     t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
                    help="override config values, e.g. ppo.num_learning_epochs=2 (checked like the file)")
@@ -204,17 +206,20 @@ def main(argv: list[str] | None = None) -> int:
         m = export(pathlib.Path(args.checkpoint), pathlib.Path(args.out), cfg, pathlib.Path(args.fld), args.data)
         print(f"exported iteration {m['training']['iteration']} to {args.out}")
         return 0
-    from rsl_rl.runners import OnPolicyRunner
+    from .distributed import Runner, device_for, parameter_digest, rank_and_world
 
-    torch.manual_seed(args.seed)
+    rank, _, world = rank_and_world()  # torchrun --nproc_per_node N: N ranks, each its own envs and seed
+    seed = args.seed + rank
+    torch.manual_seed(seed)
     if args.threads:
         torch.set_num_threads(args.threads)
         cfg["env"]["nthread"] = args.threads
-    env = make_env(cfg, pathlib.Path(args.fld), args.data, args.seed)
+    env = make_env(cfg, pathlib.Path(args.fld), args.data, seed)
     out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(cfg, indent=1))
-    runner = OnPolicyRunner(env, runner_config(cfg), log_dir=str(out), device="cpu")
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(dict(cfg, distributed={"world_size": world}), indent=1))
+    runner = Runner(env, runner_config(cfg), log_dir=str(out), device=device_for(args.device))
     if args.resume:
         ck = load_checkpoint(args.resume, ("actor_state_dict", "critic_state_dict"))  # no pickle past this check
         slim = "optimizer_state_dict" not in ck  # an exported checkpoint.pt: weights only, fresh optimizer
@@ -230,6 +235,9 @@ def main(argv: list[str] | None = None) -> int:
             dist.std_param.fill_(args.reset_std)
         print(f"action noise std reset to {args.reset_std}")
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
+    if world > 1:
+        print(f"rank {rank}/{world}: seed {seed}, actor parameters {parameter_digest(runner.alg.actor)}", flush=True)
+        torch.distributed.destroy_process_group()
     return 0
 
 
