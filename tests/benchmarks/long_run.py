@@ -164,6 +164,9 @@ def main() -> int:
     except RuntimeError as e:
         error = str(e)
         n_js = late = slow = 0
+    except KeyboardInterrupt:
+        error = "interrupted"
+        n_js, late, slow = mon.deadlines(time.monotonic() - 1.0)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

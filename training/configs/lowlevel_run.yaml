@@ -35,6 +35,8 @@ env:
   latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
   sampling_floor: 0.3          # 30 % uniform, 70 % in proportion to each clip's velocity error: see header
+  backend: batch               # batch: mujoco.batch on CPU threads; warp: MuJoCo Warp (envs/warp_backend.py)
+  warp_device: cuda:0          # where the warp backend runs (cpu works, slowly)
 
 rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 0.25}       # paper 2 exp(-|v - v_ref|^2): see header

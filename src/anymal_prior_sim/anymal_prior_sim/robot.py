@@ -78,6 +78,11 @@ VELOCITY_LIMIT = 7.5  # [rad/s], conservative end of the published 7.5-8.5
 SATURATION_EFFORT = 120.0  # [N m] DC-motor stall torque of the torque-speed line (Isaac Lab's ANYdrive 3 figure)
 
 
+def _clip(x, lo, hi):
+    """np.clip for numpy, Tensor.clip for torch (both take array bounds)."""
+    return x.clip(lo, hi) if hasattr(x, "clip") and not isinstance(x, np.ndarray) else np.clip(x, lo, hi)
+
+
 @dataclass(frozen=True)
 class Actuation:
     """The one actuator model, used by the bridge and by training: PD on position targets, then a
@@ -102,15 +107,16 @@ class Actuation:
 
     def torque_bounds(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lowest, highest) torque the motor can give at joint velocity ``qd``."""
-        hi = np.clip(self.saturation_effort * (1.0 - qd / self.velocity_limit), 0.0, self.effort_limit)
-        lo = np.clip(self.saturation_effort * (-1.0 - qd / self.velocity_limit), -self.effort_limit, 0.0)
+        hi = _clip(self.saturation_effort * (1.0 - qd / self.velocity_limit), 0.0, self.effort_limit)
+        lo = _clip(self.saturation_effort * (-1.0 - qd / self.velocity_limit), -self.effort_limit, 0.0)
         return lo, hi
 
     def torque(self, q_target: np.ndarray, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(applied torque, PD demand) for arrays of any matching shape."""
+        """(applied torque, PD demand) for arrays of any matching shape: numpy arrays, or torch
+        tensors on any device (the GPU backend runs it where its state lives)."""
         demand = self.pd_torque(q_target, q, qd)
         lo, hi = self.torque_bounds(qd)
-        return np.clip(demand, lo, hi), demand
+        return _clip(demand, lo, hi), demand
 
     def manifest(self) -> dict:
         return {"model": "pd+dc_motor", "kp": self.kp, "kd": self.kd, "effort_limit": self.effort_limit,

@@ -34,6 +34,15 @@ from anymal_prior_policy.observations import lowlevel_critic, lowlevel_policy
 from .rewards import RewardTable, StepData
 
 
+def make_backend(e: dict, model, actuation: R.Actuation) -> PhysicsBackend:
+    """``env.backend``: ``batch`` (mujoco.batch, CPU threads) or ``warp`` (MuJoCo Warp on
+    ``env.warp_device``)."""
+    if e.get("backend", "batch") == "warp":
+        from .warp_backend import MujocoWarpBackend
+        return MujocoWarpBackend(model, e["num_envs"], actuation, device=e.get("warp_device", "cuda:0"))
+    return MujocoBatchBackend(model, e["num_envs"], e["nthread"], actuation)
+
+
 class LowLevelEnv(VecEnv):
     def __init__(self, cfg: dict, library: MotionLibrary, backend: PhysicsBackend | None = None, seed: int = 0):
         self.cfg = cfg
@@ -49,7 +58,7 @@ class LowLevelEnv(VecEnv):
         self.lib = library
         self.rng = np.random.default_rng(seed)
         model = build_model(generate("flat"), self.timing, self.actuation)
-        self.backend = backend or MujocoBatchBackend(model, n, e["nthread"], self.actuation)
+        self.backend = backend or make_backend(e, model, self.actuation)
         self.rewards = RewardTable(cfg["rewards"], self.dt, n)
         self.policy_layout = lowlevel_policy(library.channels)
         self.critic_layout = lowlevel_critic(library.channels)

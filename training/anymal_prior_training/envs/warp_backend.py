@@ -1,0 +1,131 @@
+"""``PhysicsBackend`` on MuJoCo Warp: the same worlds, arrays and actuator model as
+``MujocoBatchBackend``, stepped by ``mujoco_warp`` on a GPU (or, slowly, on the CPU).
+
+Selected with ``env.backend: warp`` (``env.warp_device`` names the device). The state stays where
+Warp keeps it: the actuator model (``robot.Actuation``, the one definition) runs in torch on
+zero-copy views of Warp's ``qpos``/``qvel``/``ctrl`` every physics step, so nothing is copied per
+step; ``read`` copies once per control step into the numpy arrays the environment's rewards and
+observations use (moving that math to torch would remove the last copy; not done).
+
+Differences from ``mujoco.batch`` that are inherent: Warp computes in float32 (mujoco.batch in
+float64), and its solver runs a fixed iteration budget in parallel rather than to tolerance, so
+trajectories agree closely at first and drift apart over seconds (measured in
+``tests/test_warp_backend.py`` and the README).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import torch
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.mjcf import TOUCH_SENSORS
+
+
+def _warp():
+    try:
+        import mujoco_warp as mjw
+        import warp as wp
+    except ImportError as e:  # an optional backend: say what to install
+        raise ImportError(f"env.backend 'warp' needs the mujoco-warp and warp-lang packages ({e})") from None
+    wp.config.quiet = True  # no line per kernel module loaded
+    return wp, mjw
+
+
+class MujocoWarpBackend:
+    def __init__(self, model: mujoco.MjModel, num_envs: int, actuation: R.Actuation | None = None,
+                 device: str = "cpu", nconmax: int | None = None, njmax: int | None = None):
+        wp, mjw = _warp()
+        self.wp, self.mjw = wp, mjw
+        self.model, self.num_envs = model, num_envs
+        self.actuation = actuation or R.Actuation()
+        self.device = device
+        m = model
+        self.qadr = np.array([m.joint(j).qposadr[0] for j in R.JOINT_NAMES])
+        self.vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
+        self.act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
+        self.foot_sites = np.array([m.site(f).id for f in R.FOOT_NAMES])
+        self.touch = {n: m.sensor(n).adr[0] for n in TOUCH_SENSORS}
+        self.foot_geoms = np.array([m.geom(f"{leg}_FOOT_collision").id for leg in R.LEG_NAMES])
+        self.base_body = m.body("base").id
+        with wp.ScopedDevice(device):
+            self.m = mjw.put_model(model)
+            d0 = mujoco.MjData(model)
+            mujoco.mj_forward(model, d0)
+            self.d = mjw.put_data(model, d0, nworld=num_envs, nconmax=nconmax or 24 * 4, njmax=njmax or 24 * 4 * 4)
+        t = wp.to_torch
+        self.qpos_t, self.qvel_t, self.ctrl_t = t(self.d.qpos), t(self.d.qvel), t(self.d.ctrl)
+        self._qadr_t = torch.as_tensor(self.qadr, device=self.qpos_t.device)
+        self._vadr_t = torch.as_tensor(self.vadr, device=self.qpos_t.device)
+        self._act_t = torch.as_tensor(self.act, device=self.qpos_t.device)
+        self._demand = torch.zeros((num_envs, R.NUM_JOINTS), device=self.qpos_t.device)
+        self._sensordata = None
+
+    # --- the PhysicsBackend interface --------------------------------------------------------
+    @property
+    def qpos(self) -> np.ndarray:
+        return self.qpos_t.cpu().numpy().astype(np.float64)
+
+    @property
+    def qvel(self) -> np.ndarray:
+        return self.qvel_t.cpu().numpy().astype(np.float64)
+
+    def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        i = torch.as_tensor(np.asarray(ids), device=self.qpos_t.device)
+        self.qpos_t[i] = torch.as_tensor(qpos, dtype=self.qpos_t.dtype, device=self.qpos_t.device)
+        self.qvel_t[i] = torch.as_tensor(qvel, dtype=self.qvel_t.dtype, device=self.qvel_t.device)
+        with self.wp.ScopedDevice(self.device):
+            self.mjw.forward(self.m, self.d)  # all worlds: the others' derived values do not change
+        self._sensordata = None
+
+    def step(self, q_target: np.ndarray, substeps: int) -> None:
+        """As ``MujocoBatchBackend.step``: the actuator model every physics step, here in torch on
+        Warp's own arrays."""
+        target = torch.as_tensor(q_target, dtype=self.qpos_t.dtype, device=self.qpos_t.device)
+        demand = torch.zeros_like(self._demand)
+        with self.wp.ScopedDevice(self.device):
+            for _ in range(substeps):
+                tau, dem = self.actuation.torque(target, self.qpos_t[:, self._qadr_t], self.qvel_t[:, self._vadr_t])
+                self.ctrl_t[:, self._act_t] = tau
+                demand += dem.abs()
+                self.mjw.step(self.m, self.d)
+            # as mujoco.batch's step(stage=VEL): positions and velocities (sites) of the state reached,
+            # contact sensors (acceleration stage) as the last step computed them
+            self._sensordata = self.wp.clone(self.d.sensordata)
+            self.mjw.fwd_position(self.m, self.d)
+            self.mjw.fwd_velocity(self.m, self.d)
+        self._demand = demand / substeps
+
+    def read(self) -> dict[str, np.ndarray]:
+        np_ = lambda a: a.numpy().astype(np.float64)  # noqa: E731 - one copy per field per control step
+        sd = np_(self._sensordata if self._sensordata is not None else self.d.sensordata)
+        touch = lambda prefix: sd[:, [self.touch[f"{leg}_{prefix}_touch"] for leg in R.LEG_NAMES]]  # noqa: E731
+        qpos, qvel = np_(self.d.qpos), np_(self.d.qvel)
+        return {
+            "qpos": qpos, "qvel": qvel, "joint_pos": qpos[:, self.qadr], "joint_vel": qvel[:, self.vadr],
+            "torque": np_(self.d.actuator_force)[:, self.act], "torque_demand": self._demand.cpu().numpy().astype(np.float64),
+            "foot_pos": np_(self.d.site_xpos)[:, self.foot_sites],
+            "foot_force": touch("FOOT"), "thigh_contact": touch("THIGH") > 0, "shank_contact": touch("SHANK") > 0,
+            "base_contact": sd[:, self.touch["base_touch"]] > 0,
+        }
+
+    def set_friction(self, ids: np.ndarray, friction: np.ndarray) -> None:
+        f = self._per_world("geom_friction")
+        f[np.ix_(ids, self.foot_geoms, [0])] = friction[:, None, None]
+        self._put("geom_friction", f)
+
+    def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None:
+        b = self._per_world("body_mass")
+        b[ids, self.base_body] = R.BASE_MASS + mass  # as MujocoBatchBackend: no set_const
+        self._put("body_mass", b)
+
+    # --- per-world model fields --------------------------------------------------------------
+    def _per_world(self, name: str) -> np.ndarray:
+        """A model field as [num_envs, ...] numpy (Warp broadcasts a leading dimension of 1)."""
+        a = getattr(self.m, name).numpy()
+        return np.repeat(a, self.num_envs, axis=0) if a.shape[0] == 1 else a
+
+    def _put(self, name: str, values: np.ndarray) -> None:
+        old = getattr(self.m, name)
+        setattr(self.m, name, self.wp.array(values.astype(np.float32), dtype=old.dtype, device=self.device))
