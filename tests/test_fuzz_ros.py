@@ -108,27 +108,35 @@ def test_perception_fuzz(perception_alone):  # noqa: F811
     probe, proc, pubs, scans, sparse = perception_alone
     t0 = 20.0
 
+    def send(msgs, what):
+        """The map first, given a second to land (40 kB in UDP fragments, slow under load), then the rest."""
+        if msgs[0][0] == "map":
+            pubs["map"].publish(msgs[0][1])
+            probe.spin_for(1.0)
+            msgs = msgs[1:]
+        return _send_and_get(probe, pubs, scans, msgs, what)
+
     def good(t: float):
         js, od, em = _inputs(t)
-        return _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js)], f"a scan at {t}")
+        return send([("map", em), ("odom", od), ("js", js)], f"a scan at {t}")
 
     assert good(t0).valid
     js, od, em = _inputs(t0 + 1)
     od.pose.pose.position.x = math.nan                                               # NaN odometry: ignored
     # the joint state waits for odometry of its time until a newer one is max_age_s ahead
     release = lambda t: ("js", _inputs(t + 0.31)[0])  # noqa: E731
-    s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js), release(t0 + 1)],
+    s = send([("map", em), ("odom", od), ("js", js), release(t0 + 1)],
                       "a scan after NaN odometry")
     assert not s.valid and "odometry" in s.status
     assert good(t0 + 2).valid
     js, od, em = _inputs(t0 + 3)
     od.pose.pose.orientation.w = 0.0                                                 # zero quaternion
-    s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js), release(t0 + 3)],
+    s = send([("map", em), ("odom", od), ("js", js), release(t0 + 3)],
                       "a scan after a zero quaternion")
     assert not s.valid
     js, od, em = _inputs(t0 + 4)
     em.heights = [math.nan] * 10000                                                  # a map of unknown cells only
-    s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js)], "a scan on an all-NaN map")
+    s = send([("map", em), ("odom", od), ("js", js)], "a scan on an all-NaN map")
     assert not s.valid and "unknown" in s.status
     js, od, em = _inputs(t0 + 5)
     em.size_x = em.size_y = 0                                                        # empty map
@@ -136,21 +144,21 @@ def test_perception_fuzz(perception_alone):  # noqa: F811
     pubs["map"].publish(em)
     probe.spin_for(0.2)
     js.position = [math.inf] + list(js.position[1:])                                 # inf joint position
-    s = _send_and_get(probe, pubs, scans, [("odom", od), ("js", js)], "a scan from an inf joint")
+    s = send([("odom", od), ("js", js)], "a scan from an inf joint")
     assert not s.valid and "joint" in s.status
     js, od, em = _inputs(t0 + 6)
     js.name = list(js.name[:-1]) + [js.name[0]]                                      # duplicate joint name
-    s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js)], "a scan with a duplicate name")
+    s = send([("map", em), ("odom", od), ("js", js)], "a scan with a duplicate name")
     assert not s.valid and "joint" in s.status
     js, od, em = _inputs(t0 + 7)
     js.name, js.position = [f"J{i}" for i in range(20_000)], [0.0] * 20_000           # huge
-    s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js)], "a scan from a huge joint state")
+    s = send([("map", em), ("odom", od), ("js", js)], "a scan from a huge joint state")
     assert not s.valid
     # out-of-order stamps and a burst: every joint state gets its scan, none with a NaN
     n = len(scans)
     _, od, em = _inputs(t0 + 9)
     pubs["map"].publish(em)
-    probe.spin_for(0.2)
+    probe.spin_for(1.0)
     pubs["odom"].publish(od)
     stamps = [t0 + 9 - 0.01 * k for k in range(100)]                                  # newest first, then older
     for t in stamps:

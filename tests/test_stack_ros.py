@@ -150,4 +150,4 @@ def test_replay_refuses_a_bag_that_is_not_one(tmp_path):
     (tmp_path / "nobag").mkdir()
     out = subprocess.run([ros2_run_path("anymal_prior_policy", "replay_policy"), str(tmp_path / "nobag")],
                          env=ros_env(unique_domain_id()), capture_output=True, text=True, timeout=60)
-    assert out.returncode == 2 and "not a readable rosbag2 bag" in out.stderr
+    assert out.returncode == 2 and "nobag: no metadata.yaml" in out.stderr, out.stderr

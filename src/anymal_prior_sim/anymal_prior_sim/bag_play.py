@@ -30,31 +30,30 @@ def main(argv: list[str] | None = None) -> int:
     node = Node("bag_player")
     n = 0
     try:
-        with reader:
-            conns = [c for c in reader.connections if args.topics is None or c.topic in args.topics]
-            if not conns:
-                node.get_logger().error(f"no matching topics in {args.bag}: {[c.topic for c in reader.connections]}")
-                return 1
-            pubs = {}
-            for c in conns:
-                qos = c.ext.offered_qos_profiles
-                reliable = not qos or qos[0].reliability.name != "BEST_EFFORT"
-                pubs[c.id] = node.create_publisher(import_msg_type(c.msgtype), c.topic, QoSProfile(
-                    depth=100, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT))
-            deadline = time.monotonic() + args.wait_subscribers
-            while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
-                rclpy.spin_once(node, timeout_sec=0.05)
-            t_bag0, t_wall0, n = None, time.monotonic(), 0
-            for conn, t, data in bag_messages(reader, conns, args.bag):
-                if t_bag0 is None:
-                    t_bag0 = t
-                if args.rate > 0:
-                    wait = (t - t_bag0) * 1e-9 / args.rate - (time.monotonic() - t_wall0)
-                    if wait > 0:
-                        time.sleep(wait)  # pacing to the recorded timeline
-                pubs[conn.id].publish(bytes(data))
-                n += 1
-            node.get_logger().info(f"played {n} messages from {args.bag}")
+        conns = [c for c in reader.connections if args.topics is None or c.topic in args.topics]
+        if not conns:
+            node.get_logger().error(f"no matching topics in {args.bag}: {[c.topic for c in reader.connections]}")
+            return 1
+        pubs = {}
+        for c in conns:
+            qos = c.ext.offered_qos_profiles
+            reliable = not qos or qos[0].reliability.name != "BEST_EFFORT"
+            pubs[c.id] = node.create_publisher(import_msg_type(c.msgtype), c.topic, QoSProfile(
+                depth=100, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT))
+        deadline = time.monotonic() + args.wait_subscribers
+        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        t_bag0, t_wall0, n = None, time.monotonic(), 0
+        for conn, t, data in bag_messages(reader, conns, args.bag):
+            if t_bag0 is None:
+                t_bag0 = t
+            if args.rate > 0:
+                wait = (t - t_bag0) * 1e-9 / args.rate - (time.monotonic() - t_wall0)
+                if wait > 0:
+                    time.sleep(wait)  # pacing to the recorded timeline
+            pubs[conn.id].publish(bytes(data))
+            n += 1
+        node.get_logger().info(f"played {n} messages from {args.bag}")
     except BagError as e:
         node.get_logger().error(str(e))
         return 1
@@ -62,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         node.get_logger().info(f"interrupted after {n} messages")
         return 130
     finally:
+        reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
