@@ -105,8 +105,6 @@ def test_three_processes_walk_to_a_goal_and_follow_a_replaced_one(capable_prior,
     assert odom[-1].pose.pose.position.z > 0.35
 
 
-@pytest.mark.skip(reason="flaky: in about 1 full-suite run in 3 the replay differs from the recording at one "
-                  "tick by up to 0.02 rad (cause not found; README known limits)")
 def test_a_lockstep_run_replays_through_a_fresh_policy_node(tiny_exports, tmp_path):
     domain = unique_domain_id()
     bag = tmp_path / "run"
@@ -151,3 +149,25 @@ def test_replay_refuses_a_bag_that_is_not_one(tmp_path):
     out = subprocess.run([ros2_run_path("anymal_prior_policy", "replay_policy"), str(tmp_path / "nobag")],
                          env=ros_env(unique_domain_id()), capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "nobag: no metadata.yaml" in out.stderr, out.stderr
+
+
+def test_replay_puts_each_odometry_before_its_joint_state():
+    """The recorder may record an odometry after the next joint state (its own delivery order); the
+    replay moves it back, so the node pairs it as the live node did. Nothing else moves."""
+    from geometry_msgs.msg import Twist
+    from sensor_msgs.msg import JointState
+
+    from anymal_prior_policy.replay import paired_first
+    from anymal_prior_sim.ros_msgs import stamp
+
+    def msg(kind, t):
+        m = kind()
+        m.header.stamp = stamp(t)
+        return m
+
+    recorded = [("/joint_states", msg(JointState, 0.42)), ("/odom", msg(Odometry, 0.42)),
+                ("/joint_states", msg(JointState, 0.44)), ("/cmd_vel", Twist()), ("/joint_states", msg(JointState, 0.46)),
+                ("/odom", msg(Odometry, 0.44)), ("/odom", msg(Odometry, 0.46))]
+    order = [(topic, round(to_seconds(m.header.stamp), 2) if hasattr(m, "header") else None) for topic, m in paired_first(recorded)]
+    assert order == [("/joint_states", 0.42), ("/odom", 0.42), ("/odom", 0.44), ("/joint_states", 0.44), ("/cmd_vel", None),
+                     ("/odom", 0.46), ("/joint_states", 0.46)]

@@ -68,10 +68,35 @@ def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarra
         reader.close()
 
 
+PAIRED = ("/odom", "/perception/foot_scan")  # the node pairs these with the joint state of their stamp
+
+
+def paired_first(inputs: list[tuple[str, object]]) -> list[tuple[str, object]]:
+    """The recorded inputs with each odometry and foot scan moved, if it was recorded later, to just
+    before the first joint state of its stamp or newer.
+
+    The recorder's order across topics is its own delivery order: an odometry can be recorded after
+    the next joint state although the live node had it in time (in lock-step the bridge cannot have
+    stepped on without the node's answer). Replayed in that order the node waited out pair_timeout_s
+    and ticked with the older odometry: the one-tick divergence of the replay test (found with
+    ``--list``). Everything else keeps its recorded place."""
+    js_stamps = [(i, to_seconds(m.header.stamp)) for i, (topic, m) in enumerate(inputs) if topic == "/joint_states"]
+    keyed = []
+    for i, (topic, m) in enumerate(inputs):
+        key = float(i)
+        if topic in PAIRED:
+            t = to_seconds(m.header.stamp)
+            due = next((j for j, ts in js_stamps if ts >= t - 1e-9), None)
+            if due is not None and due < i:
+                key = due - 0.5
+        keyed.append((key, i, topic, m))
+    return [(topic, m) for _, _, topic, m in sorted(keyed)]
+
+
 def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
     inputs, recorded, counts = read_bag(bag)
     commands = [(topic, msg) for topic, msg in inputs if topic in COMMANDS]
-    inputs = [(topic, msg) for topic, msg in inputs if topic not in COMMANDS]
+    inputs = paired_first([(topic, msg) for topic, msg in inputs if topic not in COMMANDS])
     domain = 150 + os.getpid() % 80
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     exe = ros2_run_path("anymal_prior_policy", "policy")
@@ -131,8 +156,10 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
             raise RuntimeError("no joint targets to compare (no stamps in common)")
         diffs = np.array([np.abs(got[t] - recorded[t]) for t in common])
         k, j = np.unravel_index(np.argmax(diffs), diffs.shape)
+        worst = diffs.max(1)
         return {"compared": len(common), "recorded": len(recorded), "max_abs_diff": float(diffs.max()),
-                "at_stamp": common[k], "joint": R.JOINT_NAMES[j], "mean_abs_diff": float(diffs.mean())}
+                "at_stamp": common[k], "joint": R.JOINT_NAMES[j], "mean_abs_diff": float(diffs.mean()),
+                "differing": [(common[i], float(worst[i])) for i in np.flatnonzero(worst > 0.0)]}
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
@@ -150,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("bag")
     ap.add_argument("--tolerance", type=float, default=1e-5, help="largest acceptable joint-target difference [rad]")
+    ap.add_argument("--list", action="store_true", help="also print every stamp whose targets differ at all")
     args = ap.parse_args(own)
     try:
         r = replay(args.bag, node_args)
@@ -158,6 +186,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"compared {r['compared']} of {r['recorded']} recorded joint-target messages: largest difference "
           f"{r['max_abs_diff']:.3g} rad ({r['joint']} at t = {r['at_stamp']:.3f} s), mean {r['mean_abs_diff']:.3g} rad")
+    if args.list:
+        for t, d in r["differing"]:
+            print(f"  t = {t:.3f} s: {d:.3g} rad")
     return 0 if r["max_abs_diff"] <= args.tolerance else 1
 
 
