@@ -169,5 +169,5 @@ def test_replay_puts_each_odometry_before_its_joint_state():
                 ("/joint_states", msg(JointState, 0.44)), ("/cmd_vel", Twist()), ("/joint_states", msg(JointState, 0.46)),
                 ("/odom", msg(Odometry, 0.44)), ("/odom", msg(Odometry, 0.46))]
     order = [(topic, round(to_seconds(m.header.stamp), 2) if hasattr(m, "header") else None) for topic, m in paired_first(recorded)]
-    assert order == [("/joint_states", 0.42), ("/odom", 0.42), ("/odom", 0.44), ("/joint_states", 0.44), ("/cmd_vel", None),
+    assert order == [("/odom", 0.42), ("/joint_states", 0.42), ("/odom", 0.44), ("/joint_states", 0.44), ("/cmd_vel", None),
                      ("/odom", 0.46), ("/joint_states", 0.46)]

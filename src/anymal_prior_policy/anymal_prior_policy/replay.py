@@ -72,8 +72,8 @@ PAIRED = ("/odom", "/perception/foot_scan")  # the node pairs these with the joi
 
 
 def paired_first(inputs: list[tuple[str, object]]) -> list[tuple[str, object]]:
-    """The recorded inputs with each odometry and foot scan moved, if it was recorded later, to just
-    before the first joint state of its stamp or newer.
+    """The recorded inputs with each odometry and foot scan that was recorded after the first joint
+    state of its stamp (or newer) moved to just before that joint state.
 
     The recorder's order across topics is its own delivery order: an odometry can be recorded after
     the next joint state although the live node had it in time (in lock-step the bridge cannot have
