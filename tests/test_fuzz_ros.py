@@ -17,8 +17,8 @@ from std_msgs.msg import String
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.ros_msgs import stamp
-from ros_helpers import Probe, Process, bridge_args, unique_domain_id
-from test_bridge_ros import Lockstep, target
+from ros_helpers import Process, unique_domain_id
+from test_bridge_ros import lockstep_flat, target  # noqa: F401 - a fixture
 from test_perception_ros import _inputs, _send_and_get, perception_alone  # noqa: F401 - a fixture
 from test_policy_ros import _policy
 
@@ -37,55 +37,47 @@ def _finite(msgs, *fields) -> bool:
 
 
 # --- bridge --------------------------------------------------------------------------------
-def test_bridge_fuzz():
-    domain = unique_domain_id()
-    proc = Process("anymal_prior_sim", "bridge", bridge_args(mode="lockstep", terrain="flat", command_timeout_s=10.0),
-                   domain)
-    probe = Probe(domain)
-    try:
-        drv = Lockstep(probe)
-        drv.step(5)
-        names = list(R.JOINT_NAMES)
+def test_bridge_fuzz(lockstep_flat):  # noqa: F811 - the fixture
+    drv, proc = lockstep_flat
+    probe = drv.probe
+    names = list(R.JOINT_NAMES)
 
-        def no_step(msg: JointState) -> None:
-            """A refused command does not advance a lockstep bridge; the next good one does."""
-            t = drv.last_time()
-            drv.pub.publish(msg)
-            probe.spin_for(0.2)
-            assert drv.last_time() == t
-            drv.step(1)
-
-        no_step(JointState())                                                          # empty
-        no_step(JointState(name=[f"J{i}" for i in range(50_000)], position=[0.0] * 50_000))  # huge
-        no_step(JointState(name=names, position=[0.0] * 12, effort=[1.0] * 12))        # effort control
-        drv.step(3, np.full(12, 1e6))                                                  # far beyond limits: clamped
+    def no_step(msg: JointState) -> None:
+        """A refused command does not advance a lockstep bridge; the next good one does."""
         t = drv.last_time()
-        for _ in range(200):  # a burst: queues keep the newest (depth 10), each command kept is one period
-            drv.pub.publish(target(R.DEFAULT_Q))
-        probe.spin_until(lambda: drv.last_time() >= t + 0.02 - 1e-6, 10.0, "a period after a burst of 200")
-        probe.spin_for(1.0)
-        assert drv.last_time() <= t + 200 * 0.02 + 1e-6
-        bad_resets = {"not finite": ResetRobot.Request(use_spawn=False, x=math.nan, y=0.0),
-                      "yaw": ResetRobot.Request(use_spawn=False, x=0.0, y=0.0, yaw=math.inf),
-                      "off the terrain": ResetRobot.Request(use_spawn=False, x=1e9, y=0.0)}
-        for words, req in bad_resets.items():
-            res = probe.call(ResetRobot, "/sim/reset", req)
-            assert not res.success and ("finite" in res.message or words in res.message), res.message
-        bad_terrains = {"unknown terrain": SetTerrain.Request(name="moon", difficulty=0.5),
-                        "difficulty nan": SetTerrain.Request(name="stairs_up", difficulty=math.nan),
-                        "difficulty 5": SetTerrain.Request(name="stairs_up", difficulty=5.0),
-                        "empty name": SetTerrain.Request(name="", difficulty=0.5)}
-        for what, req in bad_terrains.items():
-            res = probe.call(SetTerrain, "/sim/set_terrain", req)
-            assert not res.success and res.message, what
-        assert probe.call(ResetRobot, "/sim/reset", ResetRobot.Request(use_spawn=True)).success
-        drv.step(50)
-        assert _finite(drv.joints, "position", "velocity", "effort") and _finite(drv.odom, "pose.pose.position.z")
-        assert 0.4 < drv.odom[-1].pose.pose.position.z < 0.65  # it works as before: stands after a reset
-    finally:
-        probe.close()
-        out = proc.stop()
-        print(out[-5000:])
+        drv.pub.publish(msg)
+        probe.spin_for(0.2)
+        assert drv.last_time() == t
+        drv.step(1)
+
+    no_step(JointState())                                                          # empty
+    no_step(JointState(name=[f"J{i}" for i in range(50_000)], position=[0.0] * 50_000))  # huge
+    no_step(JointState(name=names, position=[0.0] * 12, effort=[1.0] * 12))        # effort control
+    drv.step(3, np.full(12, 1e6))                                                  # far beyond limits: clamped
+    t = drv.last_time()
+    for _ in range(200):  # a burst: queues keep the newest (depth 10), each command kept is one period
+        drv.pub.publish(target(R.DEFAULT_Q))
+    probe.spin_until(lambda: drv.last_time() >= t + 0.02 - 1e-6, 10.0, "a period after a burst of 200")
+    probe.spin_for(1.0)
+    assert drv.last_time() <= t + 200 * 0.02 + 1e-6
+    bad_resets = {"not finite": ResetRobot.Request(use_spawn=False, x=math.nan, y=0.0),
+                  "yaw": ResetRobot.Request(use_spawn=False, x=0.0, y=0.0, yaw=math.inf),
+                  "off the terrain": ResetRobot.Request(use_spawn=False, x=1e9, y=0.0)}
+    for words, req in bad_resets.items():
+        res = probe.call(ResetRobot, "/sim/reset", req)
+        assert not res.success and ("finite" in res.message or words in res.message), res.message
+    bad_terrains = {"unknown terrain": SetTerrain.Request(name="moon", difficulty=0.5),
+                    "difficulty nan": SetTerrain.Request(name="stairs_up", difficulty=math.nan),
+                    "difficulty 5": SetTerrain.Request(name="stairs_up", difficulty=5.0),
+                    "empty name": SetTerrain.Request(name="", difficulty=0.5)}
+    for what, req in bad_terrains.items():
+        res = probe.call(SetTerrain, "/sim/set_terrain", req)
+        assert not res.success and res.message, what
+    assert probe.call(ResetRobot, "/sim/reset", ResetRobot.Request(use_spawn=True)).success
+    drv.step(50)
+    assert _finite(drv.joints, "position", "velocity", "effort") and _finite(drv.odom, "pose.pose.position.z")
+    assert 0.4 < drv.odom[-1].pose.pose.position.z < 0.65  # it works as before: stands after a reset
+    out = proc.stop()
     assert "exit code 0" in out, out
     for words in ("rejected /joint_targets", "only position", "clamped to joint limits", "/sim/reset refused",
                   "off the terrain", "/sim/set_terrain refused"):

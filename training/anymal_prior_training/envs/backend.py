@@ -26,15 +26,14 @@ class PhysicsBackend(Protocol):
     def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None: ...
 
 
-class MujocoBatchBackend:
-    """``nsim`` copies of one model stepped in C threads; state read through live bound arrays."""
+class RobotIndices:
+    """Where the robot's joints, actuators, feet and sensors sit in the model, by name (every
+    backend reads its arrays through these, in ``robot.JOINT_NAMES`` order)."""
 
-    def __init__(self, model: mujoco.MjModel, num_envs: int, nthread: int = 2, actuation: R.Actuation | None = None):
-        self.model, self.num_envs = model, num_envs
+    def __init__(self, model: mujoco.MjModel, num_envs: int, actuation: R.Actuation | None):
+        m = self.model = model
+        self.num_envs = num_envs
         self.actuation = actuation or R.Actuation()
-        self.batch = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
-        self.qpos, self.qvel, self.ctrl = (self.batch.bind(k) for k in ("qpos", "qvel", "ctrl"))
-        m = model
         self.qadr = np.array([m.joint(j).qposadr[0] for j in R.JOINT_NAMES])
         self.vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
         self.act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
@@ -42,6 +41,15 @@ class MujocoBatchBackend:
         self.touch = {n: m.sensor(n).adr[0] for n in TOUCH_SENSORS}
         self.foot_geoms = np.array([m.geom(f"{leg}_FOOT_collision").id for leg in R.LEG_NAMES])
         self.base_body = m.body("base").id
+
+
+class MujocoBatchBackend(RobotIndices):
+    """``nsim`` copies of one model stepped in C threads; state read through live bound arrays."""
+
+    def __init__(self, model: mujoco.MjModel, num_envs: int, nthread: int = 2, actuation: R.Actuation | None = None):
+        super().__init__(model, num_envs, actuation)
+        self.batch = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
+        self.qpos, self.qvel, self.ctrl = (self.batch.bind(k) for k in ("qpos", "qvel", "ctrl"))
         self._friction = self._mass = None
         self._demand = np.zeros((num_envs, R.NUM_JOINTS))
 

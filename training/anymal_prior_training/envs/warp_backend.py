@@ -20,7 +20,8 @@ import numpy as np
 import torch
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.mjcf import TOUCH_SENSORS
+
+from .backend import RobotIndices
 
 
 def _warp():
@@ -33,22 +34,13 @@ def _warp():
     return wp, mjw
 
 
-class MujocoWarpBackend:
+class MujocoWarpBackend(RobotIndices):
     def __init__(self, model: mujoco.MjModel, num_envs: int, actuation: R.Actuation | None = None,
                  device: str = "cpu", nconmax: int | None = None, njmax: int | None = None):
         wp, mjw = _warp()
         self.wp, self.mjw = wp, mjw
-        self.model, self.num_envs = model, num_envs
-        self.actuation = actuation or R.Actuation()
+        super().__init__(model, num_envs, actuation)
         self.device = device
-        m = model
-        self.qadr = np.array([m.joint(j).qposadr[0] for j in R.JOINT_NAMES])
-        self.vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
-        self.act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
-        self.foot_sites = np.array([m.site(f).id for f in R.FOOT_NAMES])
-        self.touch = {n: m.sensor(n).adr[0] for n in TOUCH_SENSORS}
-        self.foot_geoms = np.array([m.geom(f"{leg}_FOOT_collision").id for leg in R.LEG_NAMES])
-        self.base_body = m.body("base").id
         with wp.ScopedDevice(device):
             self.m = mjw.put_model(model)
             d0 = mujoco.MjData(model)
