@@ -84,13 +84,16 @@ def test_bridge_fuzz(lockstep_flat):  # noqa: F811 - the fixture
         assert words in out, f"no message for: {words}\n{out}"
 
 
-@pytest.mark.parametrize("args, words", [
-    (["-p", "terrain:=moon"], "parameter 'terrain'"),
-    (["-p", "difficulty:=hard"], "parameter 'difficulty'"),
-    (["-p", "seed:=-3"], "parameter 'seed'"),
+@pytest.mark.parametrize("pkg, exe, args, words", [
+    ("anymal_prior_sim", "bridge", ["-p", "terrain:=moon"], "parameter 'terrain'"),
+    ("anymal_prior_sim", "bridge", ["-p", "difficulty:=hard"], "parameter 'difficulty'"),
+    ("anymal_prior_sim", "bridge", ["-p", "seed:=-3"], "parameter 'seed'"),
+    ("anymal_prior_policy", "perception", ["-p", "max_age_s:=-1.0"], "parameter 'max_age_s'"),
+    ("anymal_prior_policy", "policy", ["-p", "control:=dance"], "parameter 'control'"),
+    ("anymal_prior_policy", "policy", ["-p", "lowlevel_path:=/nonexistent/export"], "/nonexistent/export"),
 ])
-def test_bridge_bad_parameters_exit_with_the_key(args, words):
-    proc = Process("anymal_prior_sim", "bridge", ["--ros-args", *args], unique_domain_id())
+def test_bad_parameters_exit_with_the_key(pkg, exe, args, words):
+    proc = Process(pkg, exe, ["--ros-args", *args], unique_domain_id())
     assert proc.wait(30) == 2, proc.output()
     assert words in proc.output() and "Traceback" not in proc.output()
 
