@@ -30,7 +30,7 @@ def _warp():
         import warp as wp
     except ImportError as e:  # an optional backend: say what to install
         raise ImportError(f"env.backend 'warp' needs the mujoco-warp and warp-lang packages ({e})") from None
-    wp.config.quiet = True  # no line per kernel module loaded
+    wp.config.log_level = wp.LOG_WARNING  # no line per kernel module loaded
     return wp, mjw
 
 
