@@ -124,11 +124,13 @@ def test_a_lockstep_run_replays_through_a_fresh_policy_node(tiny_exports, tmp_pa
         probe.spin_until(lambda: probe.node.count_subscribers("/joint_states") >= 1 and
                          probe.node.count_subscribers("/odom") >= 2, DISCOVERY, "the recorder")
         policy = Process("anymal_prior_policy", "policy", node_args, domain)
+        # the recorder subscribes the policy's topics once they have a publisher, while the lock-step
+        # bridge already runs as fast as the policy answers: count 2 s of simulation from then on
         probe.spin_until(lambda: probe.node.count_subscribers("/policy/state") >= 1 and
-                         probe.node.count_publishers("/joint_targets") >= 1, DISCOVERY, "policy and recorder")
-        # no commands in this run: a goal or cmd_vel takes effect when its message arrives, and
-        # that arrival is not yet reproduced exactly by a replay (README, known limits)
-        probe.spin_until(lambda: _sim_time(odom) > 2.0, 60.0, "2 s of simulation")
+                         probe.node.count_subscribers("/joint_targets") >= 2, DISCOVERY,
+                         "the recorder on the policy's topics")
+        t1 = _sim_time(odom)
+        probe.spin_until(lambda: _sim_time(odom) > t1 + 2.0, 60.0, "2 s of simulation")
     finally:
         probe.close()
         print(policy.stop() if policy else "", bridge.stop())
