@@ -14,6 +14,7 @@ tolerance (the node is deterministic given its inputs' order, which the pairing 
 from __future__ import annotations
 
 import argparse
+import bisect
 import os
 import pathlib
 import subprocess
@@ -80,15 +81,17 @@ def paired_first(inputs: list[tuple[str, object]]) -> list[tuple[str, object]]:
     stepped on without the node's answer). Replayed in that order the node waited out pair_timeout_s
     and ticked with the older odometry: the one-tick divergence of the replay test (found with
     ``--list``). Everything else keeps its recorded place."""
-    js_stamps = [(i, to_seconds(m.header.stamp)) for i, (topic, m) in enumerate(inputs) if topic == "/joint_states"]
+    js_index = [i for i, (topic, _) in enumerate(inputs) if topic == "/joint_states"]
+    # running maximum of the joint-state stamps in file order: the first index where it reaches t is
+    # the first joint state of stamp t or newer, found by bisection (bags hold ~10^5 of each)
+    reached = np.maximum.accumulate([to_seconds(inputs[i][1].header.stamp) for i in js_index]) if js_index else []
     keyed = []
     for i, (topic, m) in enumerate(inputs):
         key = float(i)
         if topic in PAIRED:
-            t = to_seconds(m.header.stamp)
-            due = next((j for j, ts in js_stamps if ts >= t - 1e-9), None)
-            if due is not None and due < i:
-                key = due - 0.5
+            k = bisect.bisect_left(reached, to_seconds(m.header.stamp) - 1e-9)
+            if k < len(js_index) and js_index[k] < i:
+                key = js_index[k] - 0.5
         keyed.append((key, i, topic, m))
     return [(topic, m) for _, _, topic, m in sorted(keyed)]
 
