@@ -103,21 +103,22 @@ class MujocoWarpBackend(RobotIndices):
         }
 
     def set_friction(self, ids: np.ndarray, friction: np.ndarray) -> None:
-        f = self._per_world("geom_friction")
-        f[np.ix_(ids, self.foot_geoms, [0])] = friction[:, None, None]
-        self._put("geom_friction", f)
+        f = self._per_world("geom_friction")  # [num_envs, ngeom, 3], a view of Warp's array
+        i = torch.as_tensor(np.asarray(ids), device=f.device)
+        f[i[:, None], torch.as_tensor(self.foot_geoms, device=f.device), 0] = \
+            torch.as_tensor(friction, dtype=f.dtype, device=f.device)[:, None]
 
     def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None:
-        b = self._per_world("body_mass")
-        b[ids, self.base_body] = R.BASE_MASS + mass  # as MujocoBatchBackend: no set_const
-        self._put("body_mass", b)
+        b = self._per_world("body_mass")  # as MujocoBatchBackend: no set_const
+        b[torch.as_tensor(np.asarray(ids), device=b.device), self.base_body] = \
+            torch.as_tensor(R.BASE_MASS + mass, dtype=b.dtype, device=b.device)
 
-    # --- per-world model fields --------------------------------------------------------------
-    def _per_world(self, name: str) -> np.ndarray:
-        """A model field as [num_envs, ...] numpy (Warp broadcasts a leading dimension of 1)."""
-        a = getattr(self.m, name).numpy()
-        return np.repeat(a, self.num_envs, axis=0) if a.shape[0] == 1 else a
-
-    def _put(self, name: str, values: np.ndarray) -> None:
+    def _per_world(self, name: str) -> torch.Tensor:
+        """A model field with one row per world, as a zero-copy torch view. Warp broadcasts a leading
+        dimension of 1; the first call replaces such a field by ``num_envs`` copies, once, so resets
+        write in place rather than allocating."""
         old = getattr(self.m, name)
-        setattr(self.m, name, self.wp.array(values.astype(np.float32), dtype=old.dtype, device=self.device))
+        if old.shape[0] != self.num_envs:
+            rows = np.repeat(old.numpy(), self.num_envs, axis=0)
+            setattr(self.m, name, self.wp.array(rows, dtype=old.dtype, device=self.device))
+        return self.wp.to_torch(getattr(self.m, name))
