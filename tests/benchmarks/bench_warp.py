@@ -4,6 +4,7 @@ PPO iterations on the Warp backend. For a GPU machine; runs on the CPU too (Warp
   bash scripts/bootstrap.sh && source scripts/env.sh
   python tests/benchmarks/bench_warp.py --device cuda:0 --envs 1024 4096 --ppo-iterations 5
   python tests/benchmarks/bench_warp.py --device cpu --envs 64            # the CPU comparison
+  python tests/benchmarks/bench_warp.py --equivalence                     # agreement with mujoco.batch (CPU)
 
 Nothing beyond the project's set-up is installed (mujoco-warp and warp-lang are in
 requirements.txt). The first Warp step compiles its kernels (cached in ~/.cache/warp); it is timed
@@ -47,7 +48,19 @@ def main() -> int:
     ap.add_argument("--ppo-iterations", type=int, default=3)
     d = ROOT / "data" / "motions" / "synthetic_steer"
     ap.add_argument("--data", default=str(d) if d.exists() else None)
+    ap.add_argument("--equivalence", action="store_true",
+                    help="only print how far Warp (CPU) and mujoco.batch part: flat over 1 s, stairs over 0.5 s")
     args = ap.parse_args()
+    if args.equivalence:
+        from anymal_prior_training.envs.warp_backend import compare_with_batch
+        for terrain, steps in (("flat", 50), ("stairs_up", 25)):
+            t0 = time.perf_counter()
+            err = compare_with_batch(terrain, steps)
+            for k in (0, steps - 1):
+                print(f"{terrain:9s} after {0.02 * (k + 1):.2f} s: " + ", ".join(f"{f} {v:.1e}" for f, v in err[k].items()))
+            print(f"{terrain:9s} worst: " + ", ".join(f"{f} {max(e[f] for e in err):.1e}" for f in err[0])
+                  + f"  ({time.perf_counter() - t0:.1f} s incl. kernel compilation)")
+        return 0
     print(f"device {args.device}; torch {torch.__version__}, cuda available {torch.cuda.is_available()}; "
           f"{os.cpu_count()} CPU threads for mujoco.batch")
     for n in args.envs:

@@ -20,8 +20,10 @@ import numpy as np
 import torch
 
 from anymal_prior_sim import robot as R
+from anymal_prior_sim.mjcf import build_model
+from anymal_prior_sim.terrain import generate
 
-from .backend import RobotIndices
+from .backend import MujocoBatchBackend, RobotIndices
 
 
 def _warp():
@@ -122,3 +124,35 @@ class MujocoWarpBackend(RobotIndices):
             rows = np.repeat(old.numpy(), self.num_envs, axis=0)
             setattr(self.m, name, self.wp.array(rows, dtype=old.dtype, device=self.device))
         return self.wp.to_torch(getattr(self.m, name))
+
+
+def compare_with_batch(terrain: str, steps: int, n: int = 4) -> list[dict]:
+    """Both backends from the same states, friction, payload and joint targets; per control step the
+    largest absolute difference of each field (the equivalence test, and ``bench_warp --equivalence``)."""
+
+    tr = generate(terrain, 0.5, 0)
+    model = build_model(tr, R.Timing(), R.Actuation())
+    backends = MujocoWarpBackend(model, n, device="cpu"), MujocoBatchBackend(model, n, 1)
+    qpos, qvel = np.zeros((n, model.nq)), np.zeros((n, model.nv))
+    x, y = tr.spawn
+    qpos[:, 0], qpos[:, 1], qpos[:, 3] = x + 0.3 * np.arange(n), y, 1.0
+    qpos[:, 2] = tr.height_at(np.array([[x, y]]))[0] + R.DEFAULT_BASE_HEIGHT + 0.02
+    qpos[:, backends[1].qadr] = R.DEFAULT_Q
+    for b in backends:
+        b.set_state(np.arange(n), qpos, qvel)
+        b.set_friction(np.arange(n), np.array([0.5, 0.8, 1.0, 1.2]))
+        b.set_payload(np.arange(n), np.array([0.0, 2.0, -1.0, 5.0]))
+    rng = np.random.default_rng(0)
+    out = []
+    for _ in range(steps):
+        target = R.DEFAULT_Q + 0.15 * rng.standard_normal((n, 12))
+        for b in backends:
+            b.step(target, R.Timing().decimation)
+        w, c = (b.read() for b in backends)
+        for s in (w, c):
+            if not all(np.isfinite(v).all() for v in s.values()):
+                raise FloatingPointError(f"non-finite state on {terrain}")
+        e = {k: np.abs(w[k] - c[k]).max() for k in ("joint_pos", "foot_pos", "foot_force", "torque", "torque_demand")}
+        e["base_pos"] = np.abs(w["qpos"][:, :3] - c["qpos"][:, :3]).max()
+        out.append(e)
+    return out
