@@ -88,6 +88,20 @@ def test_lockstep_advances_exactly_one_period_per_command(lockstep_flat):
                          5.0, "/clock to show the same simulation time as /joint_states")
 
 
+def test_lockstep_does_not_step_again_on_a_second_answer_to_an_old_state(lockstep_flat):
+    drv, _ = lockstep_flat
+    t0, n0 = drv.last_time(), len(drv.joints)
+    old = target(R.DEFAULT_Q)
+    old.header.stamp = drv.joints[-2].header.stamp  # an answer to the state before the current one
+    drv.pub.publish(old)
+    # before the fix it stepped the world with a target computed for the state before
+    drv.probe.spin_for(0.5)
+    assert len(drv.joints) == n0, [to_seconds(m.header.stamp) for m in drv.joints[n0:]]
+    drv.step(1)  # an answer to the current state (unstamped) steps it, once
+    new = [to_seconds(m.header.stamp) for m in drv.joints[n0:]]
+    assert new == pytest.approx([t0 + PERIOD], abs=1e-6), new
+
+
 def test_stands_at_plausible_height(lockstep_flat):
     drv, _ = lockstep_flat
     assert drv.last_time() >= 3.0

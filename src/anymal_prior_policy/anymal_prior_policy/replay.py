@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 import rclpy
+from anymal_prior_msgs.msg import PolicyState
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -41,9 +42,9 @@ RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 COMMANDS = ("/goal_pose", "/cmd_vel", "/policy/motion")
 
 
-def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarray], dict[float, int]]:
+def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarray], dict[float, PolicyState]]:
     """(inputs in recorded order as (topic, message), recorded targets by stamp in JOINT_NAMES order,
-    the policy's command count at each tick)."""
+    the policy's state at each tick: its command count, mode and status)."""
     reader = open_bag(path)
     try:
         topics = {c.topic: c for c in reader.connections}
@@ -52,7 +53,7 @@ def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarra
                 raise BagError(f"{path}: no {need} in the bag (topics: {sorted(topics)})")
         conns = [c for c in reader.connections if c.topic in INPUTS or c.topic in ("/joint_targets", "/policy/state")]
         types = {c.id: import_msg_type(c.msgtype) for c in conns}
-        inputs, targets, counts = [], {}, {}
+        inputs, targets, states = [], {}, {}
         for conn, _, data in bag_messages(reader, conns, path):
             try:
                 msg = deserialize_message(bytes(data), types[conn.id])
@@ -61,10 +62,10 @@ def read_bag(path: str) -> tuple[list[tuple[str, object]], dict[float, np.ndarra
             if conn.topic == "/joint_targets":
                 targets[round(to_seconds(msg.header.stamp), 6)] = R.reorder(np.array(msg.position), msg.name)
             elif conn.topic == "/policy/state":
-                counts[round(to_seconds(msg.header.stamp), 6)] = int(msg.command_count)
+                states[round(to_seconds(msg.header.stamp), 6)] = msg
             else:
                 inputs.append((conn.topic, msg))
-        return inputs, targets, counts
+        return inputs, targets, states
     finally:
         reader.close()
 
@@ -97,7 +98,8 @@ def paired_first(inputs: list[tuple[str, object]]) -> list[tuple[str, object]]:
 
 
 def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
-    inputs, recorded, counts = read_bag(bag)
+    inputs, recorded, recorded_states = read_bag(bag)
+    counts = {t: int(m.command_count) for t, m in recorded_states.items()}
     commands = [(topic, msg) for topic, msg in inputs if topic in COMMANDS]
     inputs = paired_first([(topic, msg) for topic, msg in inputs if topic not in COMMANDS])
     domain = 150 + os.getpid() % 80
@@ -114,6 +116,9 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         got: dict[float, np.ndarray] = {}
+        got_states: dict[float, PolicyState] = {}
+        node.create_subscription(PolicyState, "/policy/state",
+                                 lambda m: got_states.__setitem__(round(to_seconds(m.header.stamp), 6), m), RELIABLE)
         node.create_subscription(JointState, "/joint_targets",
                                  lambda m: got.__setitem__(round(to_seconds(m.header.stamp), 6),
                                                            R.reorder(np.array(m.position), m.name)), RELIABLE)
@@ -160,7 +165,10 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
         diffs = np.array([np.abs(got[t] - recorded[t]) for t in common])
         k, j = np.unravel_index(np.argmax(diffs), diffs.shape)
         worst = diffs.max(1)
-        return {"compared": len(common), "recorded": len(recorded), "max_abs_diff": float(diffs.max()),
+        first = next((common[i] for i in np.flatnonzero(worst > 0.0)), None)
+        return {"first_difference": None if first is None else
+                (first, _describe(recorded_states.get(first)), _describe(got_states.get(first))),
+                "compared": len(common), "recorded": len(recorded), "max_abs_diff": float(diffs.max()),
                 "at_stamp": common[k], "joint": R.JOINT_NAMES[j], "mean_abs_diff": float(diffs.mean()),
                 "differing": [(common[i], float(worst[i])) for i in np.flatnonzero(worst > 0.0)]}
     finally:
@@ -171,6 +179,10 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+def _describe(state: PolicyState | None) -> str:
+    return "no policy state" if state is None else f"mode {state.mode} '{state.status}'"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -189,6 +201,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"compared {r['compared']} of {r['recorded']} recorded joint-target messages: largest difference "
           f"{r['max_abs_diff']:.3g} rad ({r['joint']} at t = {r['at_stamp']:.3f} s), mean {r['mean_abs_diff']:.3g} rad")
+    if r["first_difference"]:
+        t, rec, new = r["first_difference"]
+        print(f"first difference at t = {t:.3f} s: recorded {rec}; replayed {new}")
     if args.list:
         for t, d in r["differing"]:
             print(f"  t = {t:.3f} s: {d:.3g} rad")

@@ -33,7 +33,7 @@ from . import robot as R
 from .commands import CommandError, CommandGate
 from .node_utils import ConfigError, ThrottledLog, declare_validated
 from .params import Spec
-from .ros_msgs import make_cloud, stamp
+from .ros_msgs import make_cloud, stamp, to_seconds
 from .sensors import ElevationMapSpec, LidarPattern
 from .simulator import SimConfig, Simulator
 from .terrain import TERRAIN_NAMES
@@ -126,12 +126,18 @@ class SimBridge(Node):
         try:
             with self.lock:
                 acc = self.gate.submit(self.sim.time, msg.name, msg.position, msg.velocity, msg.effort)
+                now = self.sim.time
         except CommandError as e:
             self._log_throttled("error", f"rejected /joint_targets: {e}; keeping the last valid target")
             return
         if acc.clamped:
             self._log_throttled("warning", f"/joint_targets clamped to joint limits: {acc.clamped}")
-        self._command.set()
+        # lock-step advances on an answer to the current state (or an unstamped target): a second
+        # answer to a state already stepped from (a controller answering a republished state twice)
+        # must not step the world again with a target computed for the state before
+        t = to_seconds(msg.header.stamp)
+        if self.p["mode"] != "lockstep" or t == 0.0 or t >= now - 1e-6:
+            self._command.set()
 
 
     def _on_reset(self, req: ResetRobot.Request, res: ResetRobot.Response) -> ResetRobot.Response:
@@ -245,8 +251,11 @@ class SimBridge(Node):
                 raise CallbackError(f"a callback raised {type(self.spin_error).__name__}: {self.spin_error}")
             if mode == "lockstep":
                 got = self._command.wait(timeout=0.05)
-                n = self.pub_joints.get_subscription_count()
-                if n > subs_seen:  # a new controller: give it the current state to answer
+                # a new controller: give it the current state to answer, once it hears both inputs it
+                # pairs (its /odom subscription can match after its /joint_states one: then the first
+                # republished state reached it without odometry, and it answered that one unpaired)
+                n = self.pub_joints.get_subscription_count() + self.pub_odom.get_subscription_count()
+                if n > subs_seen:
                     with self.lock:
                         self._publish_state()
                 subs_seen = n
