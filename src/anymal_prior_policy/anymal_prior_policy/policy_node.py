@@ -27,7 +27,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -54,6 +54,10 @@ SCHEMA: dict[str, Spec] = {
     "goal_max_speed": Spec(float, 0.0, 5.0),
 }
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# the answers are kept for late joiners that ask for them (transient local): a recorder whose discovery
+# of this node lags (seconds, on a loaded machine) still records the run from the first answer, which
+# a replay needs; volatile subscribers such as the bridge get only new ones. 500 = 10 s at 50 Hz.
+ANSWERS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MAX_PENDING = 20
 
 
@@ -94,8 +98,8 @@ class PolicyNode(Node):
         self.last_js_stamp = float("-inf")
         self.command_count = 0
         self.last_tick_stamp, self.before_last_tick = float("nan"), None
-        self.pub_targets = self.create_publisher(JointState, "/joint_targets", RELIABLE)
-        self.pub_state = self.create_publisher(PolicyState, "/policy/state", RELIABLE)
+        self.pub_targets = self.create_publisher(JointState, "/joint_targets", ANSWERS)
+        self.pub_state = self.create_publisher(PolicyState, "/policy/state", ANSWERS)
         self.create_subscription(JointState, "/joint_states", self._on_joints, RELIABLE)
         self.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
         self.create_subscription(FootHeightScan, "/perception/foot_scan", self._on_scan, RELIABLE)

@@ -41,10 +41,11 @@ def import_msg_type(name: str) -> type:
     return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
 
 
-def bag_qos(reliable: bool, depth: int = 10) -> Qos:
+def bag_qos(reliable: bool, depth: int = 10, transient_local: bool = False) -> Qos:
     zero = QosTime(0, 0)
     return Qos(QosHistory.KEEP_LAST, depth, QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.VOLATILE, zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE, zero, zero,
+               QosLiveliness.AUTOMATIC, zero, False)
 
 
 def flush(writer: Writer) -> None:

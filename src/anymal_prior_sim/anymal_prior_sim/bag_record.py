@@ -21,7 +21,7 @@ import time
 
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -62,17 +62,22 @@ def main(argv: list[str] | None = None) -> int:
     def subscribe(topic: str, msgtype: str) -> None:
         infos = node.get_publishers_info_by_topic(topic)
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        # as rosbag2 does: durable when every publisher is, so their kept history (what they published
+        # before this recorder discovered them) is recorded too
+        durable = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
         conn = writer.add_connection(topic, msgtype, typestore=typestore_for([msgtype]),
-                                     offered_qos_profiles=[bag_qos(reliable)])
+                                     offered_qos_profiles=[bag_qos(reliable, transient_local=durable)])
 
         def cb(data: bytes) -> None:
             writer.write(conn, time.time_ns(), data)
             counts[topic] += 1
 
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if durable else DurabilityPolicy.VOLATILE)
         subs.append(node.create_subscription(import_msg_type(msgtype), topic, cb, qos, raw=True))
         counts[topic] = 0
-        node.get_logger().info(f"recording {topic} ({msgtype}, {'reliable' if reliable else 'best effort'})")
+        node.get_logger().info(f"recording {topic} ({msgtype}, {'reliable' if reliable else 'best effort'}"
+                               f"{', transient local' if durable else ''})")
 
     # Like `ros2 bag record`: poll the graph and subscribe to each requested topic once it has a publisher.
     t0 = time.monotonic()
