@@ -193,6 +193,23 @@ def test_falling_robot_terminates(env):
     assert done.all() and extras["log"]["Episode/fall_rate"] == 1.0 and not extras["time_outs"].any()
 
 
+def _deviation_rates(cfg, library, steps: int) -> list[float]:
+    cfg["env"].update(push_max_vel=0.0, switch_interval_s=[0.0, 0.0])
+    env = LowLevelEnv(cfg, library, seed=3)
+    rates = []
+    for _ in range(steps):  # zero actions: the robots stop while the references walk on at 1 m/s
+        _, _, _, extras = env.step(torch.zeros(8, 12))
+        rates.append(extras["log"].get("Episode/deviation_rate", 0.0))
+    return rates
+
+
+def test_standing_through_a_moving_reference_ends_the_episode(library):
+    run = _deviation_rates(load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=8), library, 100)
+    assert max(run) > 0.0  # 1 m behind the reference within 2 s
+    paper = _deviation_rates(load_config(cfgmod.CONFIG_DIR / "lowlevel.yaml", num_envs=8), library, 100)
+    assert max(paper) == 0.0  # the paper's config has no such termination
+
+
 def test_a_few_ppo_iterations_run(env, tmp_path):
     from rsl_rl.runners import OnPolicyRunner
 

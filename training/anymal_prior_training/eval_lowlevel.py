@@ -69,7 +69,8 @@ def eval_config(seconds: float) -> dict:
     cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml")
     cfg["env"].update(push_max_vel=0.0, friction_range=[1.0, 1.0], payload_range=[0.0, 0.0], reset_yaw_range=0.0,
                       episode_length_s=seconds + 1.0, switch_interval_s=[0.0, 0.0], latent_noise_phase=0.0,
-                      latent_noise_fab=0.0, propagated_fraction=0.0)
+                      latent_noise_fab=0.0, propagated_fraction=0.0,
+                      max_heading_error=0.0, max_position_error=0.0)  # a deviation is measured, not ended
     return cfg
 
 

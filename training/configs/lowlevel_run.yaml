@@ -2,13 +2,23 @@
 # because as written, in our units (N, rad/s^2, reward x dt), they swamp the imitation terms:
 #  - contact_forces -0.005 sum F^2: a standing ANYmal-D carries ~126 N a foot, sum F^2 ~ 64,000,
 #    i.e. -320 per second against at most +5 per second for all tracking terms together (measured in
-#    the first iterations: -733/s vs +1.3/s). Here: only force above 100 N, weight -1e-5.
+#    the first iterations: -733/s vs +1.3/s). Here: only force above 350 N, weight -1e-5. (At 100 N,
+#    until iteration 6275, a trot's two stance feet, ~245 N each standing, paid for every step: it
+#    made stepping in place cost more than the joint-tracking term could gain, and the prior stood.)
 #  - joint_acc -7e-5 sum qdd^2: -110/s at the start of training. Here: legged_gym's ANYmal value -2.5e-7.
 #  - lin_vel_tracking sigma 0.25 (paper 1) and ang_vel_tracking scale 4 (paper 0.8): with the paper's
 #    kernels a robot that stands still keeps 85 % of the linear term against a 0.4 m/s backward or
 #    sideways reference (2 exp(-0.16) = 1.70 of 2.0) and 32 % of the angular one against a 1.2 rad/s
 #    turn; the prior trained on them (iteration 4750) stood still on every non-forward clip. Here
-#    standing keeps 53 % and 0.3 %.
+#    standing keeps 53 % of the linear term. The angular scale was 4 until iteration 6275 and is 1.5
+#    since: at 4 an arc tracked at a quarter of its yaw rate earned exp(-4 x 0.8^2) = 8 % of the term,
+#    no gradient to turn more, and the trot's own roll/pitch rates (0.25 rad/s) cost 22 %. At 1.5
+#    the arcs' yaw rate doubled within 200 iterations (measured with eval_lowlevel).
+#  - max_heading_error 0.6 rad, max_position_error 1.0 m (not in the paper): early termination, as in
+#    DeepMimic, when the robot's heading or position leaves the reference's, integrated from its
+#    velocities since the motion began. Even with the changes above the prior stood through turns in
+#    place, backward and sideways motion (joint amplitude 0.02 rad against 0.15 in the reference);
+#    standing there now ends the episode within 0.5-2.5 s.
 #  - sampling_floor 0.3: motions are drawn 30 % uniformly and 70 % in proportion to each clip's
 #    running velocity-tracking error. Uniform sampling left the clips the prior could not yet do
 #    (turning, backward, sideways: it stood still on them) at their 1/34 share each.
@@ -35,12 +45,14 @@ env:
   latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
   sampling_floor: 0.3          # 30 % uniform, 70 % in proportion to each clip's velocity error: see header
+  max_heading_error: 0.6       # [rad] early termination on deviation from the reference (DeepMimic): see header
+  max_position_error: 1.0      # [m] same, planar position integrated from the reference's velocities
   backend: batch               # batch: mujoco.batch on CPU threads; warp: MuJoCo Warp (envs/warp_backend.py)
   warp_device: cuda:0          # where the warp backend runs (cpu works, slowly)
 
 rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 0.25}       # paper 2 exp(-|v - v_ref|^2): see header
-  ang_vel_tracking:   {weight: 0.8, scale: 4.0}        # paper 0.8 exp(-0.8 |w - w_ref|^2): see header
+  ang_vel_tracking:   {weight: 0.8, scale: 1.5}        # paper 0.8 exp(-0.8 |w - w_ref|^2): see header
   joint_pos_tracking: {weight: 1.4, scale: 2.0}        # 1.4 exp(-2 sum (q - q_ref)^2)
   gravity_tracking:   {weight: 0.8, scale: 3.0}        # 0.8 exp(-3 |g - g_ref|^2)
   action_rate:        {weight: -0.005}                 # -0.005 sum (a_t - a_t-1)^2
@@ -49,7 +61,7 @@ rewards:
   torques:            {weight: -2.0e-5}                # -2e-5 sum tau^2
   joint_acc:          {weight: -2.5e-7}                # paper -7e-5: see header
   feet_acc:           {weight: -1.0e-4}                # -1e-4 sum |v_f,t - v_f,t-1|^2
-  contact_forces:     {weight: -1.0e-5, threshold: 100.0} # paper -0.005 sum F^2: see header
+  contact_forces:     {weight: -1.0e-5, threshold: 350.0} # paper -0.005 sum F^2: see header
 
 ppo:
   hidden_dims: [512, 256, 128]  # actor and critic MLP

@@ -75,6 +75,10 @@ class LowLevelEnv(VecEnv):
         self.clip_error = np.ones(len(library))
         self.motion_error = np.zeros(n)
         self.motion_steps = np.zeros(n, dtype=np.int64)
+        # the reference's heading and planar position, integrated from its velocities since the motion
+        # started, for early termination on deviation (env.max_heading_error / max_position_error)
+        self.track_yaw = np.zeros(n)
+        self.track_pos = np.zeros((n, 2))
         self.state = self.backend.read()
         self.last_joint_vel = np.zeros((n, 12))
         self.last_foot_pos = self.state["foot_pos"].copy()
@@ -108,8 +112,9 @@ class LowLevelEnv(VecEnv):
         # tilted beyond asin(max_tilt) from upright, upside down included
         tilted = -base["gravity"][:, 2] < np.sqrt(1.0 - e["max_tilt"] ** 2)
         fell = (s["qpos"][:, 2] < e["min_base_height"]) | tilted | s["base_contact"]
+        deviated = self._deviated(s, ref)
         time_out = self.episode_length_buf.numpy() >= self.max_episode_length
-        done = fell | time_out
+        done = fell | deviated | time_out
         self.last_joint_vel, self.last_foot_pos, self.last_foot_vel = s["joint_vel"].copy(), s["foot_pos"].copy(), foot_vel
         extras: dict = {"time_outs": torch.from_numpy(time_out), "log": {}}
         ids = np.flatnonzero(done)
@@ -117,6 +122,7 @@ class LowLevelEnv(VecEnv):
             ep_s = self.episode_length_buf.numpy()[ids] * self.dt
             extras["log"].update(self.rewards.pop_episode_sums(ids, ep_s))
             extras["log"]["Episode/fall_rate"] = float(fell[ids].mean())
+            extras["log"]["Episode/deviation_rate"] = float((deviated & ~fell)[ids].mean())
             extras["log"]["Sampling/max_clip_share"] = float(self.clip_error.max() / self.clip_error.sum())
             self.reset_envs(ids)
         self._switch_motions()
@@ -129,6 +135,26 @@ class LowLevelEnv(VecEnv):
         rot = R.quat_wxyz_to_matrix(s["qpos"][:, 3:7])
         return {"rot": rot, "lin_vel": np.einsum("nji,nj->ni", rot, s["qvel"][:, :3]), "ang_vel": s["qvel"][:, 3:6],
                 "gravity": -rot[:, 2, :]}  # R^T (0, 0, -1)
+
+    def _deviated(self, s: dict, ref: dict) -> np.ndarray:
+        """Early termination, as in DeepMimic: the robot's heading or planar position has left the
+        reference's (integrated from its velocities since the motion started) by more than the limit.
+        A robot that stands through a turn, a backward or a sideways motion ends its episode early
+        instead of collecting most of the velocity and pose terms (the prior trained without this
+        stood on every such clip). 0 disables a limit."""
+        e = self.cfg["env"]
+        yaw_lim, pos_lim = e["max_heading_error"], e["max_position_error"]
+        c, si = np.cos(self.track_yaw), np.sin(self.track_yaw)
+        v = ref["lin_vel"]
+        self.track_pos += self.dt * np.stack([c * v[:, 0] - si * v[:, 1], si * v[:, 0] + c * v[:, 1]], -1)
+        self.track_yaw += self.dt * ref["ang_vel"][:, 2]
+        out = np.zeros(self.num_envs, dtype=bool)
+        if yaw_lim > 0:
+            err = R.yaw_from_quat_wxyz(s["qpos"][:, 3:7]) - self.track_yaw
+            out |= np.abs((err + np.pi) % (2 * np.pi) - np.pi) > yaw_lim
+        if pos_lim > 0:
+            out |= np.linalg.norm(s["qpos"][:, :2] - self.track_pos, axis=-1) > pos_lim
+        return out
 
     def reset_envs(self, ids: np.ndarray) -> None:
         """Reference state initialisation: a random clip and frame, the robot in that pose and motion."""
@@ -159,6 +185,9 @@ class LowLevelEnv(VecEnv):
         lat.offset += noise[2] * std[2]
         for name in ("phase", "frequency", "amplitude", "offset"):
             getattr(self.latent_state, name)[ids] = getattr(lat, name)
+        qpos = self.state["qpos"][ids]
+        self.track_yaw[ids] = R.yaw_from_quat_wxyz(qpos[:, 3:7])
+        self.track_pos[ids] = qpos[:, :2]
         self._schedule_switch(ids)
 
     def _schedule_switch(self, ids: np.ndarray) -> None:
