@@ -106,6 +106,14 @@ def test_goals_refused_or_replaced_and_reached_after_the_dwell(lowlevel):
     np.testing.assert_allclose(goal_in_base(np.array([1.0, 1.0]), _inputs(0, yaw=np.pi / 2)[1]), [1.0, -1.0], atol=1e-12)
 
 
+def test_goal_steering_turns_in_place_or_on_an_arc(lowlevel):
+    left = np.array([0.0, 3.0])  # a goal 90 deg to the left, in the base frame
+    in_place = PolicyCore(lowlevel, CoreParams(control="motion"))._motion_twist(0.0, left)[0]
+    arc = PolicyCore(lowlevel, CoreParams(control="motion", goal_turn_speed=0.4))._motion_twist(0.0, left)[0]
+    assert in_place[0] == 0.0 and in_place[2] == pytest.approx(1.0)
+    assert arc[0] == pytest.approx(0.4) and arc[2] == pytest.approx(1.0)
+
+
 def test_goal_control_runs_the_student_and_needs_perception(tiny_exports, lowlevel):
     student = Student(tiny_exports["student"], lowlevel, SCAN, CONE)
     core = PolicyCore(lowlevel, CoreParams(control="goal", max_age_s=0.1), student)

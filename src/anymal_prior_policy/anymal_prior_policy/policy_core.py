@@ -47,6 +47,7 @@ class CoreParams:
     goal_turn_gain: float = 1.5      # motion mode's goal steering: yaw rate per rad of bearing
     goal_speed_gain: float = 0.6     # motion mode's goal steering: forward speed per m of distance
     goal_max_speed: float = 0.6      # motion mode's goal steering: forward speed at most [m/s]
+    goal_turn_speed: float = 0.0     # motion mode's goal steering: forward speed while turning [m/s]; 0 turns in place
 
 
 @dataclass
@@ -237,8 +238,12 @@ class PolicyCore:
         if goal_b is not None:  # steer the prior by choosing motions from the goal's bearing and distance
             bearing, dist = math.atan2(goal_b[1], goal_b[0]), float(np.hypot(*goal_b))
             wz = float(np.clip(self.p.goal_turn_gain * bearing, -1.0, 1.0))
-            vx = 0.0 if abs(bearing) > 0.6 else float(np.clip(self.p.goal_speed_gain * dist, 0.0, self.p.goal_max_speed)
-                                                       * math.cos(bearing))
+            # a wide bearing: turn in place, or on an arc at goal_turn_speed (for a prior that turns
+            # better walking than standing)
+            if abs(bearing) > 0.6:
+                vx = self.p.goal_turn_speed
+            else:
+                vx = float(np.clip(self.p.goal_speed_gain * dist, 0.0, self.p.goal_max_speed) * math.cos(bearing))
             return np.array([vx, 0.0, wz]), f"walking to goal ({dist:.2f} m) with the prior's motions"
         if self.cmd_vel is not None and now - self.cmd_vel[0] <= self.p.cmd_vel_timeout_s:
             return self.cmd_vel[1], "following cmd_vel"

@@ -51,7 +51,7 @@ SCHEMA: dict[str, Spec] = {
     "max_goal_distance": Spec(float, 0.1, 1000.0), "velocity_command": Spec(float, 0.0, 5.0),
     "cmd_vel_timeout_s": Spec(float, 0.0, 60.0), "odom_frame": Spec(str), "base_frame": Spec(str),
     "inference_threads": Spec(int, 1, 64), "pair_timeout_s": Spec(float, 0.0, 10.0),
-    "goal_max_speed": Spec(float, 0.0, 5.0),
+    "goal_max_speed": Spec(float, 0.0, 5.0), "goal_turn_speed": Spec(float, 0.0, 5.0),
 }
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # the answers are kept for late joiners that ask for them (transient local): a recorder whose discovery
@@ -82,7 +82,7 @@ class PolicyNode(Node):
         params = CoreParams(control=p["control"], max_age_s=p["max_age_s"], reach_distance=p["reach_distance"],
                             reach_dwell_s=p["reach_dwell_s"], max_goal_distance=p["max_goal_distance"],
                             velocity_command=p["velocity_command"], cmd_vel_timeout_s=p["cmd_vel_timeout_s"],
-                            goal_max_speed=p["goal_max_speed"])
+                            goal_max_speed=p["goal_max_speed"], goal_turn_speed=p["goal_turn_speed"])
         try:
             self.core = PolicyCore(self.lowlevel, params, student)
         except ValueError as e:

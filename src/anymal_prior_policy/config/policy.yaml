@@ -13,6 +13,7 @@ anymal_prior_policy:
     velocity_command: 1.0          # [m/s] v_cmd given to the student
     cmd_vel_timeout_s: 0.5         # [s] a /cmd_vel older than this no longer counts
     goal_max_speed: 0.6            # [m/s] motion control toward a goal: forward speed asked of the prior at most
+    goal_turn_speed: 0.0           # [m/s] motion control toward a goal more than 0.6 rad off the heading: forward speed while turning (0: in place)
     odom_frame: odom
     base_frame: base
     pair_timeout_s: 0.5            # [s, steady time] a joint state waits at most this long for its odometry/foot scan (lost input -> safe stop)
