@@ -106,6 +106,16 @@ def test_goals_refused_or_replaced_and_reached_after_the_dwell(lowlevel):
     np.testing.assert_allclose(goal_in_base(np.array([1.0, 1.0]), _inputs(0, yaw=np.pi / 2)[1]), [1.0, -1.0], atol=1e-12)
 
 
+def test_goal_reached_stays_reached_when_the_last_step_would_still_walk(lowlevel):
+    # reached 0.45 m short: the twist toward it (0.27 m/s forward) picks a walking motion; the mode
+    # must still read goal reached, on that tick and after (the demo waits for it)
+    core = PolicyCore(lowlevel, CoreParams(control="motion", reach_distance=0.5, reach_dwell_s=0.0))
+    _, o = _inputs(0.0)
+    assert core.set_goal(np.array([0.45, 0.0]), o) == ""
+    modes = [core.tick(*_inputs(0.02 * (k + 1))).mode for k in range(5)]
+    assert modes == [Mode.GOAL_REACHED] * 5, modes
+
+
 def test_goal_steering_turns_in_place_or_on_an_arc(lowlevel):
     left = np.array([0.0, 3.0])  # a goal 90 deg to the left, in the base frame
     in_place = PolicyCore(lowlevel, CoreParams(control="motion"))._motion_twist(0.0, left)[0]

@@ -193,6 +193,8 @@ class PolicyCore:
                 self.reached_since = now if self.reached_since is None else self.reached_since
                 if now - self.reached_since >= self.p.reach_dwell_s:
                     self.mode, self.status, self.goal = Mode.GOAL_REACHED, f"goal reached ({dist:.2f} m)", None
+                    goal_b = None  # nothing more to steer toward: stand this very tick (else the twist
+                    # toward the reached goal picked a walking motion, and WALKING overwrote the mode)
                     if self.student is not None:
                         self.student.reset()
             else:
