@@ -13,12 +13,14 @@
 #    standing keeps 53 % of the linear term. The angular scale was 4 until iteration 6275 and is 1.5
 #    since: at 4 an arc tracked at a quarter of its yaw rate earned exp(-4 x 0.8^2) = 8 % of the term,
 #    no gradient to turn more, and the trot's own roll/pitch rates (0.25 rad/s) cost 22 %. At 1.5
-#    the arcs' yaw rate doubled within 200 iterations (measured with eval_lowlevel).
+#    (with the 350 N threshold) the trot arcs' yaw rate went from +0.18 / -0.26 to +0.37 / -0.37 rad/s
+#    in 175 iterations (eval_lowlevel on that uncommitted checkpoint, iteration 6450).
 #  - max_heading_error 0.6 rad, max_position_error 1.0 m (not in the paper): early termination, as in
 #    DeepMimic, when the robot's heading or position leaves the reference's, integrated from its
 #    velocities since the motion began. Even with the changes above the prior stood through turns in
 #    place, backward and sideways motion (joint amplitude 0.02 rad against 0.15 in the reference);
-#    standing there now ends the episode within 0.5-2.5 s.
+#    standing there now ends the episode within 0.5-2.5 s. 125 iterations later the prior turned in
+#    place at up to 1.2 rad/s (eval_lowlevel on the uncommitted iteration 6650).
 #  - sampling_floor 0.3: motions are drawn 30 % uniformly and 70 % in proportion to each clip's
 #    running velocity-tracking error. Uniform sampling left the clips the prior could not yet do
 #    (turning, backward, sideways: it stood still on them) at their 1/34 share each.
