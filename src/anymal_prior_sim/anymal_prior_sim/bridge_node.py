@@ -99,6 +99,9 @@ class SimBridge(Node):
         # keeps them from interleaving (rclpy's spin_once costs ~0.4 ms: too much to call per period).
         self.lock = threading.RLock()
         self._command = threading.Event()  # lockstep: a valid command arrived and the world may advance
+        self._answer = threading.Event()   # realtime: the state last published has been answered
+        self._controller_answers = False   # realtime: targets come stamped with the state they answer
+        self.control_dt = timing.control_dt
         self._log_throttled = ThrottledLog(self)
 
         self.pub_clock = self.create_publisher(Clock, "/clock", RELIABLE)
@@ -138,6 +141,9 @@ class SimBridge(Node):
         t = to_seconds(msg.header.stamp)
         if self.p["mode"] != "lockstep" or t == 0.0 or t >= now - 1e-6:
             self._command.set()
+        if t > 0.0 and t >= now - 1e-6:
+            self._controller_answers = True
+            self._answer.set()
 
 
     def _on_reset(self, req: ResetRobot.Request, res: ResetRobot.Response) -> ResetRobot.Response:
@@ -187,6 +193,7 @@ class SimBridge(Node):
         self.sim.set_joint_targets(self.gate.target(self.sim.time))
         self.sim.step_control()
         self.period += 1
+        self._answer.clear()
         self._publish_state()
         if self.p["lidar_enabled"] and self.period % self.lidar_every == 0:
             pts, rings = self.sim.lidar_scan()
@@ -246,6 +253,7 @@ class SimBridge(Node):
             self._publish_state()
         subs_seen = 0
         self.wall0, self.sim0 = time.monotonic(), self.sim.time
+        pace_wall0, pace_sim0 = self.wall0, self.sim0
         while rclpy.ok() and (duration <= 0 or self.sim.time < duration - 1e-9):
             if self.spin_error is not None:  # no callbacks run any more: stop, do not run on deaf
                 raise CallbackError(f"a callback raised {type(self.spin_error).__name__}: {self.spin_error}")
@@ -265,9 +273,20 @@ class SimBridge(Node):
                 continue
             self.advance()
             if mode == "realtime":
-                lag = (self.sim.time - self.sim0) - (time.monotonic() - self.wall0)
+                lag = (self.sim.time - pace_sim0) - (time.monotonic() - pace_wall0)
                 if lag > 0:
                     time.sleep(lag)  # pacing to the wall clock
+                # A controller that answers each state (targets stamped with it) gets its answer in
+                # before the world steps on, as on the robot: a period that ran long (the video frame,
+                # the LiDAR scan) left it no time, and stepping on would apply the target of the state
+                # before, a delay the policy never saw in training (the prior fell within 2 s of the
+                # demo's goal). Wait up to a period for it, then pace on from there: the run slows
+                # for that period, it does not burst to catch up.
+                if self._controller_answers and not self._answer.is_set():
+                    self._controller_answers = self._answer.wait(timeout=self.control_dt)
+                    pace_wall0, pace_sim0 = time.monotonic(), self.sim.time
+                elif lag < -self.control_dt:
+                    pace_wall0, pace_sim0 = time.monotonic(), self.sim.time  # far behind: no burst either
 
     def _spin(self, executor: SingleThreadedExecutor) -> None:
         try:
