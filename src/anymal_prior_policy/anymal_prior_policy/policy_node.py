@@ -27,7 +27,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -54,10 +54,6 @@ SCHEMA: dict[str, Spec] = {
     "goal_max_speed": Spec(float, 0.0, 5.0), "goal_turn_speed": Spec(float, 0.0, 5.0),
 }
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# the answers are kept for late joiners that ask for them (transient local): a recorder whose discovery
-# of this node lags (seconds, on a loaded machine) still records the run from the first answer, which
-# a replay needs; volatile subscribers such as the bridge get only new ones. 500 = 10 s at 50 Hz.
-ANSWERS = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MAX_PENDING = 20
 
 
@@ -98,8 +94,8 @@ class PolicyNode(Node):
         self.last_js_stamp = float("-inf")
         self.command_count = 0
         self.last_tick_stamp, self.before_last_tick = float("nan"), None
-        self.pub_targets = self.create_publisher(JointState, "/joint_targets", ANSWERS)
-        self.pub_state = self.create_publisher(PolicyState, "/policy/state", ANSWERS)
+        self.pub_targets = self.create_publisher(JointState, "/joint_targets", RELIABLE)
+        self.pub_state = self.create_publisher(PolicyState, "/policy/state", RELIABLE)
         self.create_subscription(JointState, "/joint_states", self._on_joints, RELIABLE)
         self.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
         self.create_subscription(FootHeightScan, "/perception/foot_scan", self._on_scan, RELIABLE)
@@ -216,7 +212,12 @@ class PolicyNode(Node):
             caught_up = self.odoms.newest >= t - 1e-9 and (
                 not need_scan or (self.scans.newest >= t - 1e-9 and self.sparse is not None))
             newest_js = self.pending[-1][0]
-            waited = time.monotonic() - arrived > self.p["pair_timeout_s"]
+            # before any odometry at all there is no older one to go with: the state waits for its own
+            # (a lock-step bridge waits with it) instead of being answered unpaired after pair_timeout_s,
+            # which made a run's first answer depend on discovery timing (the /odom subscription can
+            # match after /joint_states) and a lock-step recording irreproducible. A newer state
+            # max_age_s ahead still releases it (realtime: the default stance is held while waiting).
+            waited = self.odoms.newest > float("-inf") and time.monotonic() - arrived > self.p["pair_timeout_s"]
             if not (caught_up or waited or newest_js - t > self.p["max_age_s"] or len(self.pending) > MAX_PENDING):
                 return
             self.pending.pop(0)

@@ -61,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def subscribe(topic: str, msgtype: str) -> None:
         infos = node.get_publishers_info_by_topic(topic)
+        if not infos:  # counted but not yet described (the graph fills in): their QoS decides ours, so next poll
+            return
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
         # as rosbag2 does: durable when every publisher is, so their kept history (what they published
         # before this recorder discovered them) is recorded too
