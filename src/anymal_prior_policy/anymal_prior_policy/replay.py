@@ -102,9 +102,6 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
     counts = {t: int(m.command_count) for t, m in recorded_states.items()}
     commands = [(topic, msg) for topic, msg in inputs if topic in COMMANDS]
     inputs = paired_first([(topic, msg) for topic, msg in inputs if topic not in COMMANDS])
-    # stamps the recorded node answered still waiting for inputs (its /odom subscription matched after
-    # the state arrived): their odometry and foot scans reach the fresh node after its answer too
-    unpaired = {t for t, m in recorded_states.items() if m.mode == PolicyState.MODE_WAITING_FOR_INPUTS}
     domain = 150 + os.getpid() % 80
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     exe = ros2_run_path("anymal_prior_policy", "policy")
@@ -140,16 +137,13 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
                 ex.spin_once(timeout_sec=0.01)
 
         spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), "the policy node's subscriptions")
-        sent, awaiting, deferred = 0, None, []
+        sent, awaiting = 0, None
         for topic, msg in inputs:
             if topic == "/joint_states":
                 t = round(to_seconds(msg.header.stamp), 6)
                 # the previous joint state's answer first: its odometry (recorded after it) is out now
                 if awaiting is not None:
                     spin_until(lambda: awaiting in got, f"the answer to the joint state at {awaiting}")
-                for d_topic, d_msg in deferred:
-                    pubs[d_topic].publish(d_msg)
-                deferred = []
                 # the commands the recorded policy had received when it ticked on this joint state
                 if sent < counts.get(t, sent):
                     while sent < min(counts[t], len(commands)):
@@ -161,8 +155,6 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
                 got.pop(t, None)  # a republished stamp: wait for its own answer
                 pubs[topic].publish(msg)
                 awaiting = t if t in recorded else None
-            elif topic in PAIRED and round(to_seconds(msg.header.stamp), 6) in unpaired:
-                deferred.append((topic, msg))
             else:
                 pubs[topic].publish(msg)
         if awaiting is not None:

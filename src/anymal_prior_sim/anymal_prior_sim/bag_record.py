@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
         # as rosbag2 does: durable when every publisher is, so their kept history (what they published
         # before this recorder discovered them) is recorded too
-        durable = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+        durable = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
         conn = writer.add_connection(topic, msgtype, typestore=typestore_for([msgtype]),
                                      offered_qos_profiles=[bag_qos(reliable, transient_local=durable)])
 

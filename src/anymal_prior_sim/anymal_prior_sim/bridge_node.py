@@ -139,9 +139,10 @@ class SimBridge(Node):
         # answer to a state already stepped from (a controller answering a republished state twice)
         # must not step the world again with a target computed for the state before
         t = to_seconds(msg.header.stamp)
-        if self.p["mode"] != "lockstep" or t == 0.0 or t >= now - 1e-6:
+        answers_current = t > 0.0 and t >= now - 1e-6  # stamped with the state last published
+        if self.p["mode"] != "lockstep" or t == 0.0 or answers_current:
             self._command.set()
-        if t > 0.0 and t >= now - 1e-6:
+        if answers_current:
             self._controller_answers = True
             self._answer.set()
 
