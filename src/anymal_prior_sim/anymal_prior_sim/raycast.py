@@ -90,13 +90,13 @@ class TerrainRaycaster:
 
     def cast(self, origins: np.ndarray, directions: np.ndarray, max_range: float = np.inf) -> np.ndarray:
         """origins [..., 3] (broadcast against) unit directions [..., 3] -> distance [...] (float64, -1: none)."""
-        o, d = np.broadcast_arrays(np.asarray(origins, dtype=np.float32), np.asarray(directions, dtype=np.float32))
-        shape = o.shape[:-1]
-        rays = np.empty((int(np.prod(shape)), 6), dtype=np.float32)
-        rays[:, :3], rays[:, 3:] = o.reshape(-1, 3), d.reshape(-1, 3)
-        hit = self.scene.cast_rays(self._o3d.core.Tensor.from_numpy(rays), nthreads=self.threads)
+        origins, directions = np.asarray(origins), np.asarray(directions)
+        shape = np.broadcast_shapes(origins.shape, directions.shape)[:-1]
+        rays = np.empty(shape + (6,), dtype=np.float32)
+        rays[..., :3], rays[..., 3:] = origins, directions  # one float32 copy each, no broadcast copies
+        hit = self.scene.cast_rays(self._o3d.core.Tensor.from_numpy(rays.reshape(-1, 6)), nthreads=self.threads)
         t = hit["t_hit"].numpy().astype(np.float64)
-        t[~np.isfinite(t) | (t > max_range)] = -1.0
+        t[~(t <= max_range)] = -1.0  # inf (a miss) and beyond the range
         return t.reshape(shape)
 
 

@@ -79,8 +79,11 @@ SATURATION_EFFORT = 120.0  # [N m] DC-motor stall torque of the torque-speed lin
 
 
 def _clip(x, lo, hi):
-    """np.clip for numpy, Tensor.clip for torch (both take array bounds)."""
-    return x.clip(lo, hi) if hasattr(x, "clip") and not isinstance(x, np.ndarray) else np.clip(x, lo, hi)
+    """Clip for numpy (minimum of maximum: half of np.clip's cost on 12 values, and this runs three
+    times every physics step) and Tensor.clip for torch (both take array bounds; NaN stays NaN)."""
+    if hasattr(x, "clip") and not isinstance(x, (np.ndarray, np.generic)):
+        return x.clip(lo, hi)
+    return np.minimum(np.maximum(x, lo), hi)
 
 
 @dataclass(frozen=True)

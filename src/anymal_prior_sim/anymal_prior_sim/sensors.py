@@ -69,36 +69,38 @@ class LidarCaster:
             raise ValueError(f"LiDAR caster: expected 'embree' or 'mujoco', got {caster!r}")
         self.model, self.pattern, self.terrain_top, self.caster = model, pattern, terrain_top, caster
         self.site_id = model.site(site).id
-        n = pattern.num_rays
-        self._dist = np.empty(n)
-        self._vec = np.empty((n, 3))
+        # directions as [3, N] rows: rotating and gathering columns is 5-15x cheaper than the [N, 3]
+        # row gathers (bench_raycast.py: the scan's numpy work was as large as the Embree cast)
+        self._dirs_t = np.ascontiguousarray(pattern.directions.T)
+        self._all = np.arange(pattern.num_rays)
         self._threads = max(1, threads)
         self._embree = TerrainRaycaster(model, threads) if caster == "embree" else None
         self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 and caster == "mujoco" else None
 
-    def _cast_mujoco(self, data: mujoco.MjData, idx: np.ndarray) -> np.ndarray:
+    def _cast_mujoco(self, data: mujoco.MjData, directions: np.ndarray) -> np.ndarray:
         origin = data.site_xpos[self.site_id]
-        bounds = np.linspace(0, len(idx), self._threads + 1).astype(int)
-        parts = [idx[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-        cast = lambda ids: mujoco_cast(self.model, data, origin, self._vec[ids], self.pattern.max_range)[0]  # noqa: E731
+        bounds = np.linspace(0, len(directions), self._threads + 1).astype(int)
+        parts = [directions[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        cast = lambda d: mujoco_cast(self.model, data, origin, d, self.pattern.max_range)[0]  # noqa: E731
         results = list(self._pool.map(cast, parts)) if self._pool is not None and len(parts) > 1 else [cast(p) for p in parts]
         return np.concatenate(results) if results else np.zeros(0)
 
     def scan(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Returns (points in the sensor frame [K, 3] float32, ring index [K]) of the rays that hit."""
         rot = data.site_xmat[self.site_id].reshape(3, 3)
-        np.matmul(self.pattern.directions, rot.T, out=self._vec)
+        world = rot @ self._dirs_t  # [3, N]
         origin = data.site_xpos[self.site_id]
         # above the highest terrain point no upward ray can hit: exact, and half the rays
-        idx = np.flatnonzero(self._vec[:, 2] < 0.0) if origin[2] > self.terrain_top else np.arange(len(self._vec))
-        self._dist.fill(-1.0)
+        idx = np.flatnonzero(world[2] < 0.0) if origin[2] > self.terrain_top else self._all
+        directions = world[:, idx].T
         if self._embree is not None:
-            self._dist[idx] = self._embree.cast(origin, self._vec[idx], self.pattern.max_range)
+            dist = self._embree.cast(origin, directions, self.pattern.max_range)
         else:
-            self._dist[idx] = self._cast_mujoco(data, idx)
-        hit = (self._dist >= self.pattern.min_range) & (self._dist <= self.pattern.max_range)
-        pts = self.pattern.directions[hit] * self._dist[hit, None]
-        return pts.astype(np.float32), self.pattern.rings[hit]
+            dist = self._cast_mujoco(data, directions)
+        ok = np.flatnonzero(dist >= self.pattern.min_range)  # misses and hits beyond max_range are -1
+        hit = idx[ok]
+        pts = (self._dirs_t[:, hit] * dist[ok]).T.astype(np.float32)
+        return pts, self.pattern.rings[hit]
 
 
 @dataclass(frozen=True)
