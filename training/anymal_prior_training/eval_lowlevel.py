@@ -105,7 +105,7 @@ def evaluate(policy_dir: pathlib.Path, out: pathlib.Path, fld: pathlib.Path, dat
         entry = metrics["motions"].setdefault(c.name, {"kind": (c.extra or {}).get("kind", ""), "gait": c.gait,
                                                        "reference_twist": ref})
         entry[mode] = {"twist": got, "joint_rmse_rad": float(np.sqrt((err[ok] ** 2).mean())) if ok.any() else None,
-                       "base_drift_mps": drift, "fell": bool(rec["fell"][-1, k])}
+                       "base_drift_mps": drift, "fell": bool(rec["fell"][-1, k]), **_error_split(rec, k, settle)}
     _coverage_plot(metrics, out / "coverage.png", manifest.get("synthetic_motion_data"))
     t = np.arange(steps) * env.dt
     for kind in ("forward", "turn", "stand"):
@@ -117,6 +117,22 @@ def evaluate(policy_dir: pathlib.Path, out: pathlib.Path, fld: pathlib.Path, dat
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     (out / "coverage.md").write_text(coverage_table(metrics))
     return metrics
+
+
+def _error_split(rec: dict, k: int, settle: int) -> dict:
+    """Where the joint error comes from, after the first second: a constant per-joint offset (the
+    pose held differs) or the motion itself (``unbiased``), and how large the motion is against the
+    reference's (``amplitude_ratio``, std of q over std of q_ref, joints with a moving reference)."""
+    ok = ~rec["fell"][settle:, k]
+    if not ok.any():
+        return {"joint_bias_rad": None, "joint_rmse_unbiased_rad": None, "joint_amplitude_ratio": None}
+    q, ref = rec["q"][settle:, k][ok], rec["q_ref"][settle:, k][ok]
+    err = q - ref
+    bias = err.mean(0)
+    moving = ref.std(0) > 1e-3
+    ratio = float((q.std(0)[moving] / ref.std(0)[moving]).mean()) if moving.any() else None
+    return {"joint_bias_rad": float(np.sqrt((bias ** 2).mean())),
+            "joint_rmse_unbiased_rad": float(np.sqrt(((err - bias) ** 2).mean())), "joint_amplitude_ratio": ratio}
 
 
 def coverage_table(m: dict) -> str:
@@ -148,6 +164,9 @@ def summarise(m: dict) -> dict:
             "max_backward_speed": -min([r[mode]["twist"][0] for r in ok], default=0.0),
             "stand_drift_mps": [r[mode]["base_drift_mps"] for r in rows if r["kind"] == "stand"],
             "forward_joint_rmse": {r["gait"]: r[mode]["joint_rmse_rad"] for r in ok if r["kind"] == "forward"},
+            "forward_joint_amplitude_ratio": {r["gait"]: r[mode].get("joint_amplitude_ratio") for r in ok if r["kind"] == "forward"},
+            "forward_joint_bias_rad": {r["gait"]: r[mode].get("joint_bias_rad") for r in ok if r["kind"] == "forward"},
+            "stand_joint_bias_rad": [r[mode].get("joint_bias_rad") for r in ok if r["kind"] == "stand"],
             "mean_joint_rmse": float(np.mean([r[mode]["joint_rmse_rad"] for r in ok])) if ok else None,
         }
     return out

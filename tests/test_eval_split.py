@@ -1,0 +1,28 @@
+"""The evaluation's split of joint error into a held offset and the motion's own error."""
+
+import numpy as np
+import pytest
+
+from anymal_prior_training.eval_lowlevel import _error_split
+
+
+def _rec(q: np.ndarray, ref: np.ndarray) -> dict:
+    t = len(q)
+    return {"q": q[:, None], "q_ref": ref[:, None], "fell": np.zeros((t, 1), bool)}
+
+
+def test_an_offset_pose_is_bias_and_a_damped_swing_is_a_low_amplitude_ratio():
+    t = np.arange(400) * 0.02
+    ref = np.stack([0.3 * np.sin(2 * np.pi * t)] * 6 + [np.zeros_like(t)] * 6, -1)  # 6 moving, 6 still joints
+    q = 0.5 * ref + 0.1  # half the swing, 0.1 rad off everywhere
+    out = _error_split(_rec(q, ref), 0, settle=50)
+    assert out["joint_bias_rad"] == pytest.approx(0.1, abs=1e-6)
+    assert out["joint_amplitude_ratio"] == pytest.approx(0.5, abs=1e-6)  # still joints are left out
+    swing = np.sqrt(((0.5 * ref[50:, :6]) ** 2).mean() * 6 / 12)
+    assert out["joint_rmse_unbiased_rad"] == pytest.approx(swing, rel=1e-3)
+
+
+def test_a_robot_that_fell_throughout_has_no_split():
+    rec = _rec(np.zeros((100, 12)), np.zeros((100, 12)))
+    rec["fell"][:] = True
+    assert _error_split(rec, 0, settle=10)["joint_bias_rad"] is None
