@@ -1,4 +1,4 @@
-# The low-level run we train: configs/lowlevel.yaml (the paper's tables) with two terms rescaled,
+# The low-level run we train: configs/lowlevel.yaml (the paper's tables) with terms rescaled,
 # because as written, in our units (N, rad/s^2, reward x dt), they swamp the imitation terms:
 #  - contact_forces -0.005 sum F^2: a standing ANYmal-D carries ~126 N a foot, sum F^2 ~ 64,000,
 #    i.e. -320 per second against at most +5 per second for all tracking terms together (measured in
@@ -25,6 +25,14 @@
 #    running velocity-tracking error. Uniform sampling left the clips the prior could not yet do
 #    (turning, backward, sideways: it stood still on them) at their 1/34 share each.
 #  - num_learning_epochs 2 instead of 5: chosen by return per wall second on this CPU (README).
+#  - joint_pos_tracking scale 6 (paper 2), since iteration 7850: with exp(-2 sum (q - q_ref)^2) a
+#    robot 0.07 rad off on every joint still earns 89 % of the term, too little to move a held pose.
+#    And, from iteration 8775, the action noise reset to std 0.1 (`--reset-std 0.1` on resume; it
+#    had grown to 0.29): the prior held its joints 0.05-0.09 rad off the reference on every motion,
+#    standing included, although the reference pose scores more on every reward term
+#    (`offset_check`); trained under 0.15 rad of target noise it had chosen a crouched, wider stance.
+#    Within 125 iterations of the reset the standing offset fell from 0.071 to 0.042 rad
+#    (eval_lowlevel on iteration 8900, the one shipped).
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
 # Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
@@ -55,7 +63,7 @@ env:
 rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 0.25}       # paper 2 exp(-|v - v_ref|^2): see header
   ang_vel_tracking:   {weight: 0.8, scale: 1.5}        # paper 0.8 exp(-0.8 |w - w_ref|^2): see header
-  joint_pos_tracking: {weight: 1.4, scale: 2.0}        # 1.4 exp(-2 sum (q - q_ref)^2)
+  joint_pos_tracking: {weight: 1.4, scale: 6.0}        # paper 1.4 exp(-2 sum (q - q_ref)^2): see header
   gravity_tracking:   {weight: 0.8, scale: 3.0}        # 0.8 exp(-3 |g - g_ref|^2)
   action_rate:        {weight: -0.005}                 # -0.005 sum (a_t - a_t-1)^2
   collision:          {weight: -1.0}                   # -sum_{thigh, shank} c_k
