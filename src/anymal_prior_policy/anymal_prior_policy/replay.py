@@ -127,14 +127,27 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
             if topic not in pubs:
                 pubs[topic] = node.create_publisher(type(msg), topic, RELIABLE)
 
-        def spin_until(pred, what: str) -> None:
-            deadline = time.monotonic() + timeout
+        def spin_until(pred, what: str, limit: float = timeout, strict: bool = True) -> None:
+            deadline = time.monotonic() + limit
             while not pred():
                 if proc.poll() is not None:
                     raise RuntimeError(f"the policy node exited ({proc.returncode}):\n{pathlib.Path(log.name).read_text()}")
                 if time.monotonic() > deadline:
+                    if not strict:
+                        return
                     raise RuntimeError(f"timed out waiting for {what}")
                 ex.spin_once(timeout_sec=0.01)
+
+        def answered(stamp: float) -> None:
+            # every joint state is answered before the next goes out, as in the lock-step run: the
+            # states before the bag's first recorded target too. Sent in a burst (hundreds when the
+            # recorder found the policy's topics late), they overran the node's queue and it ticked
+            # fewer times than the live one (a phase apart: the replay test's CI failure, 0.44 rad).
+            # Whether the live node answered those is not in the bag: wait for them, not on them.
+            if stamp in recorded:
+                spin_until(lambda: stamp in got, f"the answer to the joint state at {stamp}")
+            else:
+                spin_until(lambda: stamp in got, "", limit=min(timeout, 2.0), strict=False)
 
         spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()), "the policy node's subscriptions")
         sent, awaiting = 0, None
@@ -143,7 +156,7 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
                 t = round(to_seconds(msg.header.stamp), 6)
                 # the previous joint state's answer first: its odometry (recorded after it) is out now
                 if awaiting is not None:
-                    spin_until(lambda: awaiting in got, f"the answer to the joint state at {awaiting}")
+                    answered(awaiting)
                 # the commands the recorded policy had received when it ticked on this joint state
                 if sent < counts.get(t, sent):
                     while sent < min(counts[t], len(commands)):
@@ -154,11 +167,11 @@ def replay(bag: str, node_args: list[str], timeout: float = 10.0) -> dict:
                         ex.spin_once(timeout_sec=0.005)
                 got.pop(t, None)  # a republished stamp: wait for its own answer
                 pubs[topic].publish(msg)
-                awaiting = t if t in recorded else None
+                awaiting = t
             else:
                 pubs[topic].publish(msg)
         if awaiting is not None:
-            spin_until(lambda: awaiting in got, f"the answer to the joint state at {awaiting}")
+            answered(awaiting)
         common = sorted(set(got) & set(recorded))
         if not common:
             raise RuntimeError("no joint targets to compare (no stamps in common)")
