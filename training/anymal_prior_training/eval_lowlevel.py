@@ -42,6 +42,19 @@ def load_policy(folder: pathlib.Path, env) -> tuple[OnnxPolicy, dict]:
     return OnnxPolicy(pathlib.Path(folder) / manifest["files"]["policy"]["path"]), manifest
 
 
+def start_motions(env, clips: np.ndarray, propagated: np.ndarray) -> None:
+    """Every robot on the first frame of its clip, started on the reference, with the per-frame latent
+    or (``propagated`` True) the one propagated from the encoded start."""
+    ids = np.arange(env.num_envs)
+    env.clip[:] = clips
+    env.frame[:] = 0
+    env.reset_envs_to(ids)
+    for flag in (False, True):
+        sel = ids[propagated == flag]
+        if len(sel):
+            env.set_reference(sel, env.clip[sel].copy(), env.frame[sel].copy(), propagated=flag)
+
+
 def run(env, policy, steps: int, switch: dict[int, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     rec = {k: [] for k in ("q", "q_ref", "v", "w", "pos", "contact", "fell")}
     obs = env.get_observations()
@@ -82,11 +95,7 @@ def evaluate(policy_dir: pathlib.Path, out: pathlib.Path, fld: pathlib.Path, dat
     env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=2 * n)), fld, data, library=lib)
     policy, manifest = load_policy(policy_dir, env)
     ids = np.arange(2 * n)
-    env.clip[:] = ids % n
-    env.frame[:] = 0
-    env.reset_envs_to(ids)
-    env.set_reference(ids[:n], env.clip[:n].copy(), env.frame[:n].copy(), propagated=False)
-    env.set_reference(ids[n:], env.clip[n:].copy(), env.frame[n:].copy(), propagated=True)
+    start_motions(env, ids % n, ids >= n)
     steps = int(round(seconds / env.dt))
     rec = run(env, policy, steps)
     out.mkdir(parents=True, exist_ok=True)
@@ -215,11 +224,9 @@ def _transition(cfg, fld, data, lib, policy, switch_s: float, out: pathlib.Path)
     if None in seq:
         return {"skipped": f"the library lacks one of the kinds {TRANSITION}"}
     env1 = make_env(dict(cfg, env=dict(cfg["env"], num_envs=1)), fld, data, library=lib)
-    env1.clip[:], env1.frame[:] = seq[0], 0
-    env1.reset_envs_to(np.arange(1))
+    start_motions(env1, np.array([seq[0]]), np.array([True]))
     every = int(round(switch_s / env1.dt))
     sw = {i * every: np.array([c]) for i, c in enumerate(seq)}
-    env1.set_reference(np.arange(1), env1.clip.copy(), env1.frame.copy(), propagated=True)
     orig = env1.set_reference
     env1.set_reference = lambda ids, clip, frame, propagated=True: orig(ids, clip, frame, propagated)  # noqa: E731
     tr = run(env1, policy, every * len(seq), sw)

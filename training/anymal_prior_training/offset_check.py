@@ -1,6 +1,6 @@
 """Does the reward prefer the reference pose to the one the prior holds? A check of a shipped prior.
 
-  python -m anymal_prior_training.offset_check --policy training/artifacts/lowlevel --motion stand_stand
+  python -m anymal_prior_training.offset_check --policy training/artifacts/lowlevel --data data/motions/synthetic_steer --motion stand_stand
 
 The evaluation shows a held joint offset on every motion (``joint_bias_rad`` in metrics.json). If
 the reward itself preferred the offset pose, more training could not remove it. This plays one
@@ -35,11 +35,7 @@ def check(policy_dir: pathlib.Path, motion: str, data: str | None, seconds: floa
     n = len(GAINS)
     env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=n)), DEFAULT_FLD, data, library=lib)
     policy, _ = E.load_policy(policy_dir, env)
-    ids = np.arange(n)
-    env.clip[:] = matches[0]
-    env.frame[:] = 0
-    env.reset_envs_to(ids)
-    env.set_reference(ids, env.clip.copy(), env.frame.copy(), propagated=False)
+    E.start_motions(env, np.full(n, matches[0]), np.zeros(n, bool))
     scale = env.actuation.action_scale
     gains = np.array(GAINS)[:, None]
     correction = np.zeros((n, 12))
@@ -60,15 +56,14 @@ def check(policy_dir: pathlib.Path, motion: str, data: str | None, seconds: floa
     e = np.array(errors)
     return {"motion": lib.clips[matches[0]].name, "gains": list(GAINS), "terms_per_s": terms,
             "total_per_s": np.sum(list(terms.values()), 0).tolist(),
-            "joint_rmse_rad": np.sqrt((e ** 2).mean((0, 2))).tolist(), "fell": env.state["qpos"][:, 2].min() < 0.3}
+            "joint_rmse_rad": np.sqrt((e ** 2).mean((0, 2))).tolist()}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", required=True, type=pathlib.Path)
     ap.add_argument("--motion", default="stand_stand", help="part of a library motion's name")
-    d = pathlib.Path(__file__).resolve().parents[2] / "data" / "motions" / "synthetic_steer"
-    ap.add_argument("--data", default=str(d) if d.exists() else None)
+    ap.add_argument("--data", default=None, help="motion clips folder, as eval_lowlevel takes it")
     ap.add_argument("--seconds", type=float, default=8.0)
     args = ap.parse_args(argv)
     r = check(args.policy, args.motion, args.data, args.seconds)
