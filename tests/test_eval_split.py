@@ -6,9 +6,10 @@ import pytest
 from anymal_prior_training.eval_lowlevel import _error_split
 
 
-def _rec(q: np.ndarray, ref: np.ndarray) -> dict:
+def _rec(q: np.ndarray, ref: np.ndarray, dec: np.ndarray | None = None) -> dict:
     t = len(q)
-    return {"q": q[:, None], "q_ref": ref[:, None], "fell": np.zeros((t, 1), bool)}
+    dec = np.full_like(q, np.nan) if dec is None else dec
+    return {"q": q[:, None], "q_ref": ref[:, None], "q_dec": dec[:, None], "fell": np.zeros((t, 1), bool)}
 
 
 def test_an_offset_pose_is_bias_and_a_damped_swing_is_a_low_amplitude_ratio():
@@ -26,3 +27,14 @@ def test_a_robot_that_fell_throughout_has_no_split():
     rec = _rec(np.zeros((100, 12)), np.zeros((100, 12)))
     rec["fell"][:] = True
     assert _error_split(rec, 0, settle=10)["joint_bias_rad"] is None
+
+
+def test_the_latent_floor_is_the_decoders_distance_to_the_reference():
+    t = np.arange(300) * 0.02
+    ref = np.tile(0.3 * np.sin(2 * np.pi * t)[:, None], (1, 12))
+    dec = ref + 0.05                    # what the latent says: 0.05 rad off the clip everywhere
+    q = ref + 0.05 + 0.02 * np.cos(t)[:, None]
+    out = _error_split(_rec(q, ref, dec), 0, settle=50)
+    assert out["latent_floor_rad"] == pytest.approx(0.05, abs=1e-9)
+    assert out["joint_rmse_to_decoded_rad"] == pytest.approx(np.sqrt(((0.02 * np.cos(t[50:])) ** 2).mean()), rel=1e-9)
+    assert _error_split(_rec(q, ref), 0, settle=50)["latent_floor_rad"] is None  # no decoder: no floor

@@ -120,6 +120,32 @@ def _encode_window(lib: MotionLibrary, fld: FLD, ck: dict, clip: int, frame: int
     return LatentParams(ph.numpy() % 1.0, f.numpy(), a.numpy(), b.numpy())
 
 
+def _phase_rate_by_hand(lib: MotionLibrary, fld: FLD, ck: dict, clip: int) -> np.ndarray:
+    """Cycles per second the hand-encoded phase of every frame goes round over the clip's loop."""
+    p = lib.period[clip]
+    ph = np.concatenate([_encode_window(lib, fld, ck, clip, k).phase for k in range(p + 1)])  # frame p = frame 0
+    turns = (np.unwrap(2 * np.pi * ph, axis=0)[-1] - np.unwrap(2 * np.pi * ph, axis=0)[0]) / (2 * np.pi)
+    np.testing.assert_allclose(turns, np.round(turns), atol=1e-4)  # a looping clip: whole turns
+    return np.round(turns) * lib.clips[clip].fps / p
+
+
+def test_start_latents_hold_the_clips_phase_rate_not_the_fft_frequency(library, fld_and_ck):
+    fld, ck = fld_and_ck
+    for clip in range(len(library)):
+        want = _phase_rate_by_hand(library, fld, ck, clip)
+        lat = library.start_latent(np.array([clip]), np.array([7]))
+        np.testing.assert_allclose(lat.frequency[0], want, atol=1e-9)
+        enc = library.latent_at(np.array([clip]), np.array([7]))
+        np.testing.assert_allclose(lat.phase, enc.phase)
+        np.testing.assert_allclose(lat.amplitude, enc.amplitude)
+    # whole turns, the wrap from the last frame to the first counted, backwards and still phases too
+    from anymal_prior_training.envs.motion_library import _phase_cycles
+    k = np.arange(90) / 90
+    rng = np.random.default_rng(0)
+    ph = np.stack([(3 * k + 0.01 * rng.standard_normal(90)) % 1, (-2 * k) % 1, (0.4 + 0.02 * rng.standard_normal(90)) % 1], -1)
+    np.testing.assert_array_equal(_phase_cycles(ph), [3, -2, 0])
+
+
 def test_reset_starts_on_the_reference_and_observations_follow_the_layout(env, library, fld_and_ck):
     fld, ck = fld_and_ck
     obs = env.get_observations()
@@ -142,6 +168,8 @@ def test_propagated_latents_advance_by_f_dt_and_pick_the_matching_frame(library,
     cfg["env"].update(propagated_fraction=1.0, latent_noise_phase=0.0, latent_noise_fab=0.0, switch_interval_s=[0.0, 0.0])
     env = LowLevelEnv(cfg, library, seed=3)
     start = [_encode_window(library, fld, ck, env.clip[i], env.frame[i]) for i in range(6)]
+    for i, lat in enumerate(start):  # the start latent's frequency is the clip's phase rate
+        lat.frequency = _phase_rate_by_hand(library, fld, ck, env.clip[i])[None]
     steps = 10
     for _ in range(steps):
         env.step(torch.zeros(6, 12))
@@ -159,6 +187,31 @@ def test_propagated_latents_advance_by_f_dt_and_pick_the_matching_frame(library,
     lat = library.latent_at(clip, k)
     guess = k + np.array([5, -6, 2, -8])
     np.testing.assert_array_equal(library.match_phase(clip, guess, lat.phase, lat.amplitude), k)
+
+
+class _CentreIsChannelIndex(torch.nn.Module):
+    """A stand-in FLD decoder whose reconstruction of channel d is d (normalised units)."""
+
+    def __init__(self, fld: FLD, dims: int):
+        super().__init__()
+        self.h, self.dims = fld.h, dims
+
+    def latent(self, phase, f, a, b):
+        return torch.zeros(len(phase), 4, self.h)
+
+    def decode(self, z):
+        return torch.arange(self.dims, dtype=torch.float32)[None, :, None].expand(len(z), self.dims, self.h)
+
+
+def test_decoded_joint_positions_pick_the_joint_channels_by_name_in_physical_units(library, fld_and_ck):
+    fld, ck = fld_and_ck
+    chans = list(ck["channels"])
+    stub = _CentreIsChannelIndex(fld, len(chans))
+    lib = MotionLibrary.__new__(MotionLibrary)
+    lib.__dict__.update(library.__dict__, _fld=stub)
+    got = lib.decoded_joint_pos(library.latent_at(np.array([0, 1]), np.array([0, 5])))
+    d = np.array([chans.index(f"joint_pos_{j}") for j in R.JOINT_NAMES])
+    np.testing.assert_allclose(got, np.tile(d * ck["std"][d] + ck["mean"][d], (2, 1)), rtol=1e-6)
 
 
 def test_motions_switch_mid_episode_without_a_reset(library):

@@ -56,7 +56,7 @@ def start_motions(env, clips: np.ndarray, propagated: np.ndarray) -> None:
 
 
 def run(env, policy, steps: int, switch: dict[int, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-    rec = {k: [] for k in ("q", "q_ref", "v", "w", "pos", "contact", "fell")}
+    rec = {k: [] for k in ("q", "q_ref", "q_dec", "v", "w", "pos", "contact", "fell")}
     obs = env.get_observations()
     alive = np.ones(env.num_envs, bool)
     for t in range(steps):
@@ -70,6 +70,8 @@ def run(env, policy, steps: int, switch: dict[int, np.ndarray] | None = None) ->
         base = env._base(env.state)
         rec["q"].append(env.state["joint_pos"])
         rec["q_ref"].append(env.lib.reference(env.clip, env.frame)["joint_pos"])
+        dec = env.lib.decoded_joint_pos(env.latent_params())
+        rec["q_dec"].append(dec if dec is not None else np.full((env.num_envs, 12), np.nan))
         rec["v"].append(base["lin_vel"])
         rec["w"].append(base["ang_vel"][:, 2])
         rec["pos"].append(env.state["qpos"][:, :2])
@@ -130,8 +132,11 @@ def evaluate(policy_dir: pathlib.Path, out: pathlib.Path, fld: pathlib.Path, dat
 
 def _error_split(rec: dict, k: int, settle: int) -> dict:
     """Where the joint error comes from, after the first second: a constant per-joint offset (the
-    pose held differs) or the motion itself (``unbiased``), and how large the motion is against the
-    reference's (``amplitude_ratio``, std of q over std of q_ref, joints with a moving reference)."""
+    pose held differs) or the motion itself (``unbiased``), how large the motion is against the
+    reference's (``amplitude_ratio``, std of q over std of q_ref, joints with a moving reference), and
+    how well the latent the policy saw describes the reference at all (``latent_floor``: the FLD
+    decoder's joint positions from that latent against the clip's; ``to_decoded``: the robot's
+    against the decoder's)."""
     ok = ~rec["fell"][settle:, k]
     if not ok.any():
         return {"joint_bias_rad": None, "joint_rmse_unbiased_rad": None, "joint_amplitude_ratio": None}
@@ -140,8 +145,12 @@ def _error_split(rec: dict, k: int, settle: int) -> dict:
     bias = err.mean(0)
     moving = ref.std(0) > 1e-3
     ratio = float((q.std(0)[moving] / ref.std(0)[moving]).mean()) if moving.any() else None
+    dec = rec["q_dec"][settle:, k][ok]
+    floor = float(np.sqrt(((dec - ref) ** 2).mean())) if np.isfinite(dec).all() else None
+    to_dec = float(np.sqrt(((q - dec) ** 2).mean())) if floor is not None else None
     return {"joint_bias_rad": float(np.sqrt((bias ** 2).mean())),
-            "joint_rmse_unbiased_rad": float(np.sqrt(((err - bias) ** 2).mean())), "joint_amplitude_ratio": ratio}
+            "joint_rmse_unbiased_rad": float(np.sqrt(((err - bias) ** 2).mean())), "joint_amplitude_ratio": ratio,
+            "latent_floor_rad": floor, "joint_rmse_to_decoded_rad": to_dec}
 
 
 def coverage_table(m: dict) -> str:
@@ -176,9 +185,16 @@ def summarise(m: dict) -> dict:
             "forward_joint_amplitude_ratio": {r["gait"]: r[mode].get("joint_amplitude_ratio") for r in ok if r["kind"] == "forward"},
             "forward_joint_bias_rad": {r["gait"]: r[mode].get("joint_bias_rad") for r in ok if r["kind"] == "forward"},
             "stand_joint_bias_rad": [r[mode].get("joint_bias_rad") for r in ok if r["kind"] == "stand"],
+            "forward_latent_floor_rad": {r["gait"]: r[mode].get("latent_floor_rad") for r in ok if r["kind"] == "forward"},
+            "mean_latent_floor_rad": _mean([r[mode].get("latent_floor_rad") for r in ok]),
             "mean_joint_rmse": float(np.mean([r[mode]["joint_rmse_rad"] for r in ok])) if ok else None,
         }
     return out
+
+
+def _mean(xs: list) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return float(np.mean(xs)) if xs else None
 
 
 def _coverage_plot(m: dict, path: pathlib.Path, synthetic: bool) -> None:

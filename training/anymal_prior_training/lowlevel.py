@@ -127,11 +127,11 @@ def runtime_expectations(env: LowLevelEnv) -> dict:
 
 
 def motion_table(lib: MotionLibrary) -> list[dict]:
-    """Per library motion: name, kind, reference twist and the encoded latent of its first frame, so
+    """Per library motion: name, kind, reference twist and the start latent of its first frame, so
     that a runtime forms latents (``anymal_prior_policy/latent.py``) from the manifest alone, without the FLD."""
     out = []
     for k, c in enumerate(lib.clips):
-        lat = lib.latent_at(np.array([k]), np.array([0]))
+        lat = lib.start_latent(np.array([k]), np.array([0]))
         extra = c.extra or {}
         out.append({"name": c.name, "gait": c.gait, "kind": extra.get("kind", ""),
                     "twist": [float(c.base_lin_vel[:, 0].mean()), float(c.base_lin_vel[:, 1].mean()),

@@ -9,9 +9,12 @@ Two views:
 
 How a runtime forms latents (the one way; the policy node, the high-level environment and the
 evaluation all do exactly this, and the low-level policy is trained on it):
-  1. Start of a motion: ``LatentParams`` of a library motion, i.e. the FLD encoder's output for a
-     reference window of that motion (shipped per clip and frame in the FLD artifact's latents.npz;
-     ``MotionLibrary.latent`` in training).
+  1. Start of a motion: the motion's start latent: phase, amplitude and offset the FLD encoder's
+     output for a reference window of that motion, and per channel as frequency the rate at which
+     that motion's encoded phase goes round (whole turns over the clip's loop / loop seconds), not the
+     encoder's FFT frequency, whose channels are not harmonics of one another and drift apart when
+     held (shipped per motion as ``start_latent`` in the policy's manifest;
+     ``MotionLibrary.start_latent`` in training).
   2. Every control step (dt = 1 / policy rate): ``propagate``: phi <- (phi + f dt) mod 1, with f, a, b
      held. Training adds Gaussian noise to phi per step and to f, a, b once per motion.
   3. Switching motion: go back to 1 with the new motion's latent (its phase from the new clip, not

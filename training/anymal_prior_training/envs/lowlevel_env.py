@@ -175,9 +175,10 @@ class LowLevelEnv(VecEnv):
         self.frame[ids] = self.rng.integers(0, self.lib.period[self.clip[ids]])
 
     def _start_latent(self, ids: np.ndarray) -> None:
-        """Encode the latent at the (new) motion's current frame; propagated envs hold f, a, b from here,
-        with the noise of ``latent_noise_fab`` (in units of the dataset's std) drawn once."""
-        lat = self.lib.latent_at(self.clip[ids], self.frame[ids])
+        """The (new) motion's start latent at its current frame (``MotionLibrary.start_latent``); propagated
+        envs hold f, a, b from here, with the noise of ``latent_noise_fab`` (in units of the dataset's
+        std) drawn once."""
+        lat = self.lib.start_latent(self.clip[ids], self.frame[ids])
         noise = self.cfg["env"]["latent_noise_fab"] * self.rng.standard_normal((3, len(ids), self.lib.channels))
         std = self.lib.fab_std  # [3, C]
         lat.frequency += noise[0] * std[0]
@@ -255,15 +256,18 @@ class LowLevelEnv(VecEnv):
         self.next_switch[ids] = np.iinfo(np.int64).max // 2  # evaluation decides when motions change
         self._obs = self._observations()
 
-    def latent_observation(self) -> np.ndarray:
-        """The latent part of the policy observation: per frame or propagated, per environment."""
-        out = self.lib.latent_obs(self.clip, self.frame)
+    def latent_params(self) -> LatentParams:
+        """The latent each environment is commanded with now: per frame or propagated."""
+        lat = self.lib.latent_at(self.clip, self.frame)
         p = self.propagated
         if p.any():
-            ls = self.latent_state
-            sub = LatentParams(ls.phase[p], ls.frequency[p], ls.amplitude[p], ls.offset[p])
-            out[p] = sub.observation(self.lib.fab_mean, self.lib.fab_std)
-        return out
+            for name in ("phase", "frequency", "amplitude", "offset"):
+                getattr(lat, name)[p] = getattr(self.latent_state, name)[p]
+        return lat
+
+    def latent_observation(self) -> np.ndarray:
+        """The latent part of the policy observation: per frame or propagated, per environment."""
+        return self.latent_params().observation(self.lib.fab_mean, self.lib.fab_std)
 
     def _push(self) -> None:
         e = self.cfg["env"]

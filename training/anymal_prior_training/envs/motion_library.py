@@ -14,6 +14,7 @@ from ..fld.data import all_windows
 from anymal_prior_policy.latent import LatentParams
 from ..fld.model import FLD
 from ..motion.clip import MotionClip
+from anymal_prior_sim import robot as R
 
 
 class MotionLibrary:
@@ -32,6 +33,10 @@ class MotionLibrary:
         self.gravity = [c.gravity[:-1] for c in clips]
         self.height = [c.base_pos[:-1, 2] for c in clips]
         self.quat = [c.base_quat[:-1] for c in clips]
+        self._fld, self._fld_h = fld, h
+        self._fld_mean, self._fld_std = np.asarray(mean), np.asarray(std)
+        missing = [j for j in R.JOINT_NAMES if f"joint_pos_{j}" not in channels]
+        self._joint_channels = None if missing else [channels.index(f"joint_pos_{j}") for j in R.JOINT_NAMES]
         self.latent = []
         with torch.no_grad():
             for c, p in zip(clips, self.period):
@@ -41,6 +46,8 @@ class MotionLibrary:
                 start = p - h // 2
                 sl = slice(start, start + p)
                 self.latent.append(np.stack([phase[sl].numpy() % 1.0, f[sl].numpy(), a[sl].numpy(), b[sl].numpy()], -1))
+        # per clip and channel: the cycles the encoded phase goes round over the loop, per second
+        self.phase_rate = np.stack([_phase_cycles(lat[..., 0]) * c.fps / len(lat) for c, lat in zip(clips, self.latent)])
         allp = np.concatenate(self.latent)  # [*, C, 4]
         self.fab_mean = allp[..., 1:].mean(0).T  # [3, C]
         self.fab_std = allp[..., 1:].std(0).T + 1e-6
@@ -67,8 +74,34 @@ class MotionLibrary:
         p = self._lat[self.index(clip, frame)]
         return LatentParams(p[..., 0].copy(), p[..., 1].copy(), p[..., 2].copy(), p[..., 3].copy())
 
+    def start_latent(self, clip: np.ndarray, frame: np.ndarray) -> LatentParams:
+        """The latent a runtime starts a motion with and then propagates (``anymal_prior_policy/latent.py``):
+        the encoder's phase, amplitude and offset at (clip, frame), and per channel the frequency at
+        which the clip's encoded phase actually goes round (``phase_rate``), not the encoder's FFT
+        estimate. The FFT frequencies of one motion are not harmonics of one another (trot: 1.25, 2.38,
+        1.16, 1.43 Hz for a 1.30 Hz stride; a channel whose phase never turns still reports 2-3 Hz), so
+        held for seconds they slid the channels apart into latents no frame of the clip has: the FLD
+        decoder's pose from them was 0.13-0.19 rad off the matched reference frame on trots and paces
+        after a second, against 0.03-0.05 with the phase rate (per-frame latents: 0.03-0.05)."""
+        lat = self.latent_at(clip, frame)
+        lat.frequency = self.phase_rate[clip].copy()
+        return lat
+
     def latent_obs(self, clip: np.ndarray, frame: np.ndarray) -> np.ndarray:
         return self.latent_at(clip, frame).observation(self.fab_mean, self.fab_std)
+
+    @torch.no_grad()
+    def decoded_joint_pos(self, lat: LatentParams) -> np.ndarray | None:
+        """The joint positions [N, 12] (JOINT_NAMES order) the FLD decoder makes of ``lat``: the centre
+        frame of its reconstruction. The policy sees only the latent, so this is the reference as far as
+        the latent can tell it; its distance to the clip's frame is a floor under the policy's joint
+        error. None where the FLD's state has no joint-position channels."""
+        if self._joint_channels is None:
+            return None
+        t = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32)  # noqa: E731
+        z = self._fld.latent(t(lat.phase), t(lat.frequency), t(lat.amplitude), t(lat.offset))
+        rec = self._fld.decode(z)[:, :, self._fld_h // 2].numpy() * self._fld_std + self._fld_mean
+        return rec[:, self._joint_channels]
 
     def match_phase(self, clip: np.ndarray, guess: np.ndarray, phase: np.ndarray, amplitude: np.ndarray,
                     window: int = 8) -> np.ndarray:
@@ -81,6 +114,14 @@ class MotionLibrary:
         w = np.abs(amplitude)[:, None, :] + 1e-6
         cost = np.sum(w * (1.0 - np.cos(2 * np.pi * (ph - phase[:, None, :]))), -1)
         return cand[np.arange(len(cand)), np.argmin(cost, 1)] % self.period[clip]
+
+
+def _phase_cycles(phase: np.ndarray) -> np.ndarray:
+    """Whole turns [C] of per-frame phases [P, C] (cycles) over one loop of a clip, the step from the
+    last frame back to the first included: an integer for a looping clip, each step taken as the
+    shortest way round (phases move well under half a cycle a frame)."""
+    step = np.diff(np.concatenate([phase, phase[:1]]), axis=0)
+    return np.round(np.sum((step + 0.5) % 1.0 - 0.5, axis=0))
 
 
 def _loop(c: MotionClip, copies: int) -> MotionClip:
