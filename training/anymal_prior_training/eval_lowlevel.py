@@ -181,15 +181,21 @@ def summarise(m: dict) -> dict:
             "max_yaw_rate_right": min([r[mode]["twist"][2] for r in ok], default=None),
             "max_backward_speed": -min([r[mode]["twist"][0] for r in ok], default=0.0),
             "stand_drift_mps": [r[mode]["base_drift_mps"] for r in rows if r["kind"] == "stand"],
-            "forward_joint_rmse": {r["gait"]: r[mode]["joint_rmse_rad"] for r in ok if r["kind"] == "forward"},
-            "forward_joint_amplitude_ratio": {r["gait"]: r[mode].get("joint_amplitude_ratio") for r in ok if r["kind"] == "forward"},
-            "forward_joint_bias_rad": {r["gait"]: r[mode].get("joint_bias_rad") for r in ok if r["kind"] == "forward"},
+            "forward_joint_rmse": _by_gait(ok, mode, "joint_rmse_rad"),
+            "forward_joint_amplitude_ratio": _by_gait(ok, mode, "joint_amplitude_ratio"),
+            "forward_joint_bias_rad": _by_gait(ok, mode, "joint_bias_rad"),
             "stand_joint_bias_rad": [r[mode].get("joint_bias_rad") for r in ok if r["kind"] == "stand"],
-            "forward_latent_floor_rad": {r["gait"]: r[mode].get("latent_floor_rad") for r in ok if r["kind"] == "forward"},
+            "forward_latent_floor_rad": _by_gait(ok, mode, "latent_floor_rad"),
             "mean_latent_floor_rad": _mean([r[mode].get("latent_floor_rad") for r in ok]),
             "mean_joint_rmse": float(np.mean([r[mode]["joint_rmse_rad"] for r in ok])) if ok else None,
         }
     return out
+
+
+def _by_gait(rows: list, mode: str, key: str) -> dict:
+    """Per gait, the mean of ``key`` over its straight-ahead clips (a gait may have several speeds)."""
+    gaits = sorted({r["gait"] for r in rows if r["kind"] == "forward"})
+    return {g: _mean([r[mode].get(key) for r in rows if r["kind"] == "forward" and r["gait"] == g]) for g in gaits}
 
 
 def _mean(xs: list) -> float | None:

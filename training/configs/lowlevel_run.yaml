@@ -33,6 +33,15 @@
 #    (`offset_check`); trained under 0.15 rad of target noise it had chosen a crouched, wider stance.
 #    Within 125 iterations of the reset the standing offset fell from 0.071 to 0.042 rad
 #    (eval_lowlevel on iteration 8900, the one shipped).
+#  - joint_pos_tracking weight 2.8, scale 3 (paper 1.4, 2), since iteration 9300: at scale 6 the
+#    kernel exp(-6 sum (q - q_ref)^2) was dead where the prior was worst, 1.6 % of the term at the
+#    pace's 0.24 rad RMSE and 0.2 % at the canter's 0.33, so nothing pulled those swings (at half the
+#    reference's amplitude, `eval_lowlevel`) toward the clip; scale 3 keeps a gradient there (12 % and
+#    2 %) and the doubled weight keeps the pull near the reference (the standing offset) at least
+#    what it was at scale 6 (2.8 x 3 > 1.4 x 6 x exp(-0.11)).
+#  - entropy_coef 0 (paper 0.002), since iteration 9650, with the noise reset to 0.1 there: under the
+#    entropy bonus the action noise climbs back (0.10 -> 0.12 in 275 iterations of run H; it had
+#    reached 0.29 by 8775, and that noise was what held the joints off the reference, above).
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
 # Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
@@ -63,7 +72,7 @@ env:
 rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 0.25}       # paper 2 exp(-|v - v_ref|^2): see header
   ang_vel_tracking:   {weight: 0.8, scale: 1.5}        # paper 0.8 exp(-0.8 |w - w_ref|^2): see header
-  joint_pos_tracking: {weight: 1.4, scale: 6.0}        # paper 1.4 exp(-2 sum (q - q_ref)^2): see header
+  joint_pos_tracking: {weight: 2.8, scale: 3.0}        # paper 1.4 exp(-2 sum (q - q_ref)^2): see header
   gravity_tracking:   {weight: 0.8, scale: 3.0}        # 0.8 exp(-3 |g - g_ref|^2)
   action_rate:        {weight: -0.005}                 # -0.005 sum (a_t - a_t-1)^2
   collision:          {weight: -1.0}                   # -sum_{thigh, shank} c_k
@@ -76,7 +85,7 @@ rewards:
 ppo:
   hidden_dims: [512, 256, 128]  # actor and critic MLP
   num_steps_per_env: 48
-  entropy_coef: 0.002
+  entropy_coef: 0.0             # paper 0.002: see header
   learning_rate: 1.0e-3         # initial value of the adaptive schedule
   schedule: adaptive
   lam: 0.95
