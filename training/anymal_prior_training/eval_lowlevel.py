@@ -139,7 +139,8 @@ def _error_split(rec: dict, k: int, settle: int) -> dict:
     against the decoder's)."""
     ok = ~rec["fell"][settle:, k]
     if not ok.any():
-        return {"joint_bias_rad": None, "joint_rmse_unbiased_rad": None, "joint_amplitude_ratio": None}
+        return dict.fromkeys(("joint_bias_rad", "joint_rmse_unbiased_rad", "joint_amplitude_ratio",
+                              "latent_floor_rad", "joint_rmse_to_decoded_rad"))
     q, ref = rec["q"][settle:, k][ok], rec["q_ref"][settle:, k][ok]
     err = q - ref
     bias = err.mean(0)

@@ -26,7 +26,7 @@ from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model
 from anymal_prior_sim.terrain import generate
 
-from anymal_prior_policy.latent import LatentParams, propagate
+from anymal_prior_policy.latent import COMMAND_FIELDS, LatentParams, propagate
 from ..motion.clip import quat_mul
 from .backend import MujocoBatchBackend, PhysicsBackend
 from .motion_library import MotionLibrary
@@ -184,7 +184,7 @@ class LowLevelEnv(VecEnv):
         lat.frequency += noise[0] * std[0]
         lat.amplitude += noise[1] * std[1]
         lat.offset += noise[2] * std[2]
-        for name in ("phase", "frequency", "amplitude", "offset"):
+        for name in COMMAND_FIELDS:
             getattr(self.latent_state, name)[ids] = getattr(lat, name)
         qpos = self.state["qpos"][ids]
         self.track_yaw[ids] = R.yaw_from_quat_wxyz(qpos[:, 3:7])
@@ -261,7 +261,7 @@ class LowLevelEnv(VecEnv):
         lat = self.lib.latent_at(self.clip, self.frame)
         p = self.propagated
         if p.any():
-            for name in ("phase", "frequency", "amplitude", "offset"):
+            for name in COMMAND_FIELDS:
                 getattr(lat, name)[p] = getattr(self.latent_state, name)[p]
         return lat
 

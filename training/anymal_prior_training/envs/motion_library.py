@@ -13,8 +13,7 @@ import torch
 from ..fld.data import all_windows
 from anymal_prior_policy.latent import LatentParams
 from ..fld.model import FLD
-from ..motion.clip import MotionClip
-from anymal_prior_sim import robot as R
+from ..motion.clip import JOINT_CHANNELS, MotionClip
 
 
 class MotionLibrary:
@@ -33,10 +32,10 @@ class MotionLibrary:
         self.gravity = [c.gravity[:-1] for c in clips]
         self.height = [c.base_pos[:-1, 2] for c in clips]
         self.quat = [c.base_quat[:-1] for c in clips]
-        self._fld, self._fld_h = fld, h
+        self._fld = fld
         self._fld_mean, self._fld_std = np.asarray(mean), np.asarray(std)
-        missing = [j for j in R.JOINT_NAMES if f"joint_pos_{j}" not in channels]
-        self._joint_channels = None if missing else [channels.index(f"joint_pos_{j}") for j in R.JOINT_NAMES]
+        has_joints = set(JOINT_CHANNELS) <= set(channels)
+        self._joint_channels = [channels.index(c) for c in JOINT_CHANNELS] if has_joints else None
         self.latent = []
         with torch.no_grad():
             for c, p in zip(clips, self.period):
@@ -100,7 +99,7 @@ class MotionLibrary:
             return None
         t = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32)  # noqa: E731
         z = self._fld.latent(t(lat.phase), t(lat.frequency), t(lat.amplitude), t(lat.offset))
-        rec = self._fld.decode(z)[:, :, self._fld_h // 2].numpy() * self._fld_std + self._fld_mean
+        rec = self._fld.decode(z)[:, :, self._fld.h // 2].numpy() * self._fld_std + self._fld_mean
         return rec[:, self._joint_channels]
 
     def match_phase(self, clip: np.ndarray, guess: np.ndarray, phase: np.ndarray, amplitude: np.ndarray,

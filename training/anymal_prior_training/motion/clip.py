@@ -30,9 +30,10 @@ from anymal_prior_sim import robot as R
 FORMAT_VERSION = 1
 FPS = 50.0
 ARRAYS = ("base_pos", "base_quat", "joint_pos", "joint_vel", "base_lin_vel", "base_ang_vel", "gravity", "foot_pos")
+JOINT_CHANNELS: tuple[str, ...] = tuple(f"joint_pos_{j}" for j in R.JOINT_NAMES)  # FLD state names, JOINT_NAMES order
 STATE_CHANNELS: tuple[str, ...] = (
     tuple(f"base_lin_vel_{a}" for a in "xyz") + tuple(f"base_ang_vel_{a}" for a in "xyz")
-    + tuple(f"gravity_{a}" for a in "xyz") + tuple(f"joint_pos_{j}" for j in R.JOINT_NAMES)
+    + tuple(f"gravity_{a}" for a in "xyz") + JOINT_CHANNELS
 )
 
 
