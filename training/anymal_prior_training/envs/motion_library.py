@@ -80,8 +80,8 @@ class MotionLibrary:
         estimate. The FFT frequencies of one motion are not harmonics of one another (trot: 1.25, 2.38,
         1.16, 1.43 Hz for a 1.30 Hz stride; a channel whose phase never turns still reports 2-3 Hz), so
         held for seconds they slid the channels apart into latents no frame of the clip has: the FLD
-        decoder's pose from them was 0.13-0.19 rad off the matched reference frame on trots and paces
-        after a second, against 0.03-0.05 with the phase rate (per-frame latents: 0.03-0.05)."""
+        decoder's pose from them was up to 0.19 rad off the matched reference frame on trots and paces
+        after a second, against 0.03-0.06 with the phase rate (``latent_drift`` measures both)."""
         lat = self.latent_at(clip, frame)
         lat.frequency = self.phase_rate[clip].copy()
         return lat

@@ -1,0 +1,52 @@
+"""How far a propagated latent drifts from its motion, with the encoder's FFT frequencies held and
+with the clip's phase rate (``MotionLibrary.start_latent``). No policy: latents only.
+
+  python -m anymal_prior_training.latent_drift --data data/motions/synthetic_steer
+
+Per library motion, a latent is started at frame 0 and propagated for ``--seconds`` (phase += f dt,
+f, a, b held, no noise); each step the reference frame is the one whose encoded phases it names
+(``MotionLibrary.match_phase``, as in training), and the FLD decoder's joint positions from the
+latent are compared with that frame's (RMSE after the first second). This is the evaluation's
+``latent_floor_rad`` for the propagated latent, without a robot in the loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from anymal_prior_policy.latent import propagate
+
+from .lowlevel import DEFAULT_FLD, make_library
+
+
+def drift(lib, clip: int, frequency: np.ndarray, seconds: float, dt: float) -> float:
+    lat = lib.start_latent(np.array([clip]), np.array([0]))
+    lat.frequency = frequency[None].copy()
+    frame, errs = np.array([0]), []
+    for t in range(int(round(seconds / dt))):
+        lat = propagate(lat, dt)
+        frame = lib.match_phase(np.array([clip]), frame + 1, lat.phase, lat.amplitude)
+        if t * dt >= 1.0:
+            errs.append(lib.decoded_joint_pos(lat) - lib.reference(np.array([clip]), frame)["joint_pos"])
+    return float(np.sqrt(np.mean(np.square(errs))))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=None, help="motion clips folder, as eval_lowlevel takes it")
+    ap.add_argument("--seconds", type=float, default=10.0)
+    args = ap.parse_args(argv)
+    lib = make_library(DEFAULT_FLD, args.data)
+    dt = 1.0 / lib.clips[0].fps
+    print("motion | decoder vs matched frame [rad]: FFT frequencies held / phase rate")
+    for k, name in enumerate(lib.names):
+        fft = lib.latent_at(np.array([k]), np.array([0])).frequency[0]
+        print(f"{name:50s} {drift(lib, k, fft, args.seconds, dt):.3f} / {drift(lib, k, lib.phase_rate[k], args.seconds, dt):.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
