@@ -11,7 +11,7 @@ from anymal_prior_policy.manifest import ManifestError, check_manifest, load_man
 from anymal_prior_policy.onnx_policy import OnnxPolicy
 from anymal_prior_sim import robot as R
 from anymal_prior_training import config as cfgmod
-from anymal_prior_training.eval_lowlevel import load_policy
+from anymal_prior_training.eval_lowlevel import load_policy, manifest_fld
 from anymal_prior_training.fld.train import SCHEMA as FLD_SCHEMA
 from anymal_prior_training.fld.train import train as train_fld
 from anymal_prior_training.lowlevel import MANIFEST_FORMAT, export, load_config, make_env, runner_config
@@ -57,6 +57,8 @@ def test_checkpoint_resume_and_export(setup):
     # no absolute path anywhere: the FLD by relative path and hash
     text = (root / "export" / "manifest.json").read_text()
     assert str(root) not in text and not pathlib.PurePath(m["files"]["fld"]["path"]).is_absolute()
+    # and the evaluation finds the FLD the policy was trained with from it, not from a default
+    assert manifest_fld(root / "export").resolve() == (root / "fld").resolve()
     assert len(m["motions"]) == 2 and len(m["motions"][0]["start_latent"]) == 4 * m["fld"]["latent_channels"]
     slim = torch.load(root / "export" / "checkpoint.pt", weights_only=False)
     assert "optimizer_state_dict" not in slim and slim["iter"] == 1

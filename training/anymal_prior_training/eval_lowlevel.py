@@ -274,18 +274,24 @@ def _transition(cfg, fld, data, lib, policy, switch_s: float, out: pathlib.Path)
             "joint_rmse_rad": float(np.sqrt((err[ok] ** 2).mean())) if ok.any() else None}
 
 
-def main(argv: list[str] | None = None) -> int:
-    from .lowlevel import DEFAULT_FLD
+def manifest_fld(policy_dir: pathlib.Path) -> pathlib.Path:
+    """The FLD folder the export names (its ``files.fld.path``, relative to the export): the one the
+    policy was trained with, so an evaluation does not fall back on whichever FLD is the default now."""
+    return (policy_dir / load_manifest(policy_dir)["files"]["fld"]["path"]).parent
 
+
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", required=True)
     ap.add_argument("--out", required=True)
-    ap.add_argument("--fld", default=str(DEFAULT_FLD))
+    ap.add_argument("--fld", default=None, help="FLD run folder; default: the one the export's manifest names")
     ap.add_argument("--data", default=None)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--switch", type=float, default=4.0)
     args = ap.parse_args(argv)
-    m = evaluate(pathlib.Path(args.policy), pathlib.Path(args.out), pathlib.Path(args.fld), args.data, args.seconds, args.switch)
+    policy = pathlib.Path(args.policy)
+    fld = pathlib.Path(args.fld) if args.fld else manifest_fld(policy)
+    m = evaluate(policy, pathlib.Path(args.out), fld, args.data, args.seconds, args.switch)
     print(coverage_table(m))
     print(json.dumps(m["summary"], indent=1))
     print(f"transition: {m['transition']}")
