@@ -16,6 +16,12 @@ driven by the teacher). Per-frame latents only, since both FLDs' latents of a fr
 propagated ones follow from them at run time. The output is an rsl-rl checkpoint (the teacher's
 critic and optimizer state, the student's actor, the same iteration) that ``lowlevel train
 --resume`` continues with PPO on the new FLD.
+
+Measured (iteration 11450, segment 51 -> 101, 512 robots, 150 iterations of 48 steps, 7.5 min at 2
+threads): the action gap (mean squared difference) fell from 0.187 to 0.0006, and the evaluation of
+the re-keyed prior on the new FLD equals the old one's on the old FLD per frame (mean joint RMSE
+0.121 / 0.121, trot 0.083 / 0.083, walk 0.131 / 0.132, no falls); with propagated latents it was
+0.134 against 0.126, which the PPO that follows trains.
 """
 
 from __future__ import annotations
