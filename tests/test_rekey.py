@@ -35,6 +35,8 @@ def test_teacher_sees_the_old_latent_of_the_same_frame(tiny_exports, tmp_path):
     rest = np.ones(obs["policy"].shape[1], bool)
     rest[sl] = False
     assert torch.equal(t["policy"][:, rest], obs["policy"][:, rest])
+    # the critic's latent too (PPO after re-keying starts from the cloned critic)
+    np.testing.assert_allclose(t["critic"][:, env.critic_layout.slices()["latent"]].numpy(), want, rtol=1e-6, atol=1e-6)
 
 
 def test_rekey_closes_the_action_gap_and_saves_a_resumable_checkpoint(tiny_exports, tmp_path):

@@ -41,11 +41,15 @@ from .lowlevel import load_config, make_env, make_library, runner_config
 
 
 def teacher_observation(obs: TensorDict, env, old_lib) -> TensorDict:
-    """``obs`` with its latent term replaced by the old FLD's latent of each env's reference frame."""
-    sl = env.policy_layout.slices()["latent"]
-    policy = obs["policy"].clone()
-    policy[:, sl] = torch.from_numpy(old_lib.latent_obs(env.clip, env.frame)).to(policy.dtype)
-    return TensorDict({"policy": policy, "critic": obs["critic"]}, batch_size=obs.batch_size)
+    """``obs`` with the latent term of the actor's and the critic's observation replaced by the old
+    FLD's latent of each env's reference frame."""
+    old = torch.from_numpy(old_lib.latent_obs(env.clip, env.frame))
+    groups = {}
+    for group, layout in (("policy", env.policy_layout), ("critic", env.critic_layout)):
+        x = obs[group].clone()
+        x[:, layout.slices()["latent"]] = old.to(x.dtype)
+        groups[group] = x
+    return TensorDict(groups, batch_size=obs.batch_size)
 
 
 def rekey(cfg: dict, checkpoint: pathlib.Path, old_fld: pathlib.Path, new_fld: pathlib.Path, data: str | None,
@@ -64,33 +68,40 @@ def rekey(cfg: dict, checkpoint: pathlib.Path, old_fld: pathlib.Path, new_fld: p
     slim = "optimizer_state_dict" not in torch.load(checkpoint, weights_only=False)
     runner.load(str(checkpoint), load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True}
                 if slim else None)
-    student = runner.alg.actor
-    teacher = copy.deepcopy(student).eval()
-    params = list(student.mlp.parameters())  # the normaliser and the noise stay the teacher's
+    student, critic = runner.alg.actor, runner.alg.critic
+    teacher, teacher_critic = copy.deepcopy(student).eval(), copy.deepcopy(critic).eval()
+    # the normalisers and the noise stay the teacher's; the critic is cloned too, since PPO on a
+    # critic that misreads the new latent undid the cloned actor (mean joint RMSE 0.121 -> 0.174 in
+    # 250 iterations, run K)
+    params = list(student.mlp.parameters()) + list(critic.mlp.parameters())
     opt = torch.optim.Adam(params, lr=lr)
     out.mkdir(parents=True, exist_ok=True)
     obs, log = env.get_observations(), []
     for it in range(iterations):
         t0 = time.time()
-        xs, ys, falls, gap = [], [], 0, 0.0
+        xs, ys, cs, vs, falls, gap = [], [], [], [], 0, 0.0
         with torch.no_grad():
             for _ in range(steps):
-                target = teacher(teacher_observation(obs, env, old_lib))
+                old_obs = teacher_observation(obs, env, old_lib)
+                target = teacher(old_obs)
                 own = student(obs)
                 gap += float(((own - target) ** 2).mean())
                 xs.append(obs["policy"].clone())
                 ys.append(target)
+                cs.append(obs["critic"].clone())
+                vs.append(teacher_critic(old_obs))
                 obs, _, done, extras = env.step(target if it < teacher_iterations else own)
                 falls += int(extras["log"].get("Episode/fall_rate", 0.0) * int(done.sum()))
-        x, y = torch.cat(xs), torch.cat(ys)
+        x, y, c, v = torch.cat(xs), torch.cat(ys), torch.cat(cs), torch.cat(vs)
         for _ in range(epochs):
             for idx in torch.randperm(len(x)).split(4096):
                 loss = ((student(TensorDict({"policy": x[idx]}, batch_size=[len(idx)])) - y[idx]) ** 2).mean()
+                value_loss = ((critic(TensorDict({"critic": c[idx]}, batch_size=[len(idx)])) - v[idx]) ** 2).mean()
                 opt.zero_grad()
-                loss.backward()
+                (loss + value_loss).backward()
                 torch.nn.utils.clip_grad_norm_(params, 1.0)
                 opt.step()
-        row = {"iteration": it, "action_gap": gap / steps, "loss": loss.item(), "falls": falls,
+        row = {"iteration": it, "action_gap": gap / steps, "loss": loss.item(), "value_loss": value_loss.item(), "falls": falls,
                "driver": "teacher" if it < teacher_iterations else "student", "seconds": time.time() - t0}
         log.append(row)
         print(" ".join(f"{k} {v:.5f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()), flush=True)
