@@ -39,6 +39,7 @@ from .fld.train import load_clips, load_model
 ARTIFACTS = pathlib.Path(__file__).resolve().parents[1] / "artifacts"
 DEFAULT_FLD = ARTIFACTS / "fld_steer_h51"
 MANIFEST_FORMAT = LOWLEVEL_FORMAT
+SLIM_RESUME_LR = 1e-5  # the learning rate a weights-only resume starts at (rsl-rl's adaptive floor)
 
 ENV_SCHEMA = {
     "num_envs": Spec(int, 1, 65536), "nthread": Spec(int, 0, 256), "episode_length_s": Spec(float, 0.1, 3600.0),
@@ -227,8 +228,17 @@ def main(argv: list[str] | None = None) -> int:
         slim = "optimizer_state_dict" not in ck  # an exported checkpoint.pt: weights only, fresh optimizer
         runner.load(args.resume, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True}
                     if slim else None)
+        if slim:
+            # a fresh Adam moves every weight by about the learning rate on its first steps, whatever
+            # the gradient: at the config's 1e-3 the first update of a weights-only resume had a
+            # surrogate loss of 0.29-0.33 (0.000-0.002 on resumes with the optimizer state) and undid a
+            # converged prior within 100-250 iterations (runs J-L, README). Start at the adaptive
+            # schedule's floor and let the KL rule raise it.
+            runner.alg.learning_rate = SLIM_RESUME_LR
+            for group in runner.alg.optimizer.param_groups:
+                group["lr"] = SLIM_RESUME_LR
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
-              + (" (weights only: new optimizer state)" if slim else ""))
+              + (f" (weights only: new optimizer state, learning rate {SLIM_RESUME_LR})" if slim else ""))
     if args.reset_std is not None:
         if not args.resume:
             ap.error("--reset-std only applies with --resume")

@@ -108,6 +108,10 @@ def rekey(cfg: dict, checkpoint: pathlib.Path, old_fld: pathlib.Path, new_fld: p
         if (it + 1) % 10 == 0 or it + 1 == iterations:
             runner.save(str(out / "rekeyed.pt"), infos={"rekey": {"from": str(checkpoint), "old_fld": str(old_fld),
                                                                   "fld": str(new_fld), "iterations": it + 1}})
+            # weights only: the optimizer here is not PPO's, and `lowlevel train --resume` treats a
+            # checkpoint without one as a weights-only resume (small first learning rate)
+            ck = torch.load(out / "rekeyed.pt", weights_only=False)
+            torch.save({k: v for k, v in ck.items() if "optimizer" not in k}, out / "rekeyed.pt")
     return log
 
 
