@@ -38,3 +38,9 @@ def load_checkpoint(path: str | pathlib.Path, required: tuple[str, ...] = ()) ->
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {missing} (has {sorted(ck)})")
     return ck
+
+
+def weights_only(ck: dict) -> dict:
+    """The checkpoint without its optimizer state (a third of the size): what ships, and what
+    ``lowlevel train --resume`` treats as a weights-only resume."""
+    return {k: v for k, v in ck.items() if "optimizer" not in k}

@@ -30,7 +30,7 @@ from anymal_prior_policy.runtime import lowlevel_expectations
 from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
 
 from . import config as cfgmod
-from .checkpoints import load_checkpoint
+from .checkpoints import load_checkpoint, weights_only
 from .envs.lowlevel_env import LowLevelEnv
 from .envs.motion_library import MotionLibrary
 from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT
@@ -176,8 +176,26 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: path
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
     # weights to resume training from, without the optimizer state (a third of the size)
     ck = load_checkpoint(checkpoint, ("actor_state_dict", "critic_state_dict"))
-    torch.save({k: v for k, v in ck.items() if "optimizer" not in k}, out / "checkpoint.pt")
+    torch.save(weights_only(ck), out / "checkpoint.pt")
     return manifest
+
+
+def resume(runner, checkpoint: str | pathlib.Path) -> bool:
+    """Load a checkpoint into ``runner``; True when it was weights only (an exported ``checkpoint.pt``
+    or ``rekey``'s output), which gets a fresh optimizer starting at ``SLIM_RESUME_LR``: a fresh Adam
+    moves every weight by about the learning rate on its first steps, whatever the gradient, and at
+    the config's 1e-3 the first update of a weights-only resume had a surrogate loss of 0.29-0.33
+    (0.000-0.002 on resumes with the optimizer state) and undid a converged prior within 100-250
+    iterations (runs J-L, README). The KL rule of the adaptive schedule raises it from there."""
+    ck = load_checkpoint(checkpoint, ("actor_state_dict", "critic_state_dict"))  # no pickle past this check
+    slim = "optimizer_state_dict" not in ck
+    runner.load(str(checkpoint), load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True}
+                if slim else None)
+    if slim:
+        runner.alg.learning_rate = SLIM_RESUME_LR
+        for group in runner.alg.optimizer.param_groups:
+            group["lr"] = SLIM_RESUME_LR
+    return slim
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -224,19 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         (out / "config.json").write_text(json.dumps(dict(cfg, distributed={"world_size": world}), indent=1))
     runner = Runner(env, runner_config(cfg), log_dir=str(out), device=device_for(args.device))
     if args.resume:
-        ck = load_checkpoint(args.resume, ("actor_state_dict", "critic_state_dict"))  # no pickle past this check
-        slim = "optimizer_state_dict" not in ck  # an exported checkpoint.pt: weights only, fresh optimizer
-        runner.load(args.resume, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True}
-                    if slim else None)
-        if slim:
-            # a fresh Adam moves every weight by about the learning rate on its first steps, whatever
-            # the gradient: at the config's 1e-3 the first update of a weights-only resume had a
-            # surrogate loss of 0.29-0.33 (0.000-0.002 on resumes with the optimizer state) and undid a
-            # converged prior within 100-250 iterations (runs J-L, README). Start at the adaptive
-            # schedule's floor and let the KL rule raise it.
-            runner.alg.learning_rate = SLIM_RESUME_LR
-            for group in runner.alg.optimizer.param_groups:
-                group["lr"] = SLIM_RESUME_LR
+        slim = resume(runner, args.resume)
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
               + (f" (weights only: new optimizer state, learning rate {SLIM_RESUME_LR})" if slim else ""))
     if args.reset_std is not None:

@@ -13,12 +13,12 @@ teacher: for every state it sees the old FLD's latent of the reference frame, th
 weights to begin with) the new FLD's latent of the same frame, and the student's action is regressed
 on the teacher's (DAgger: the states come from running the student, after ``--teacher-iterations``
 driven by the teacher). Per-frame latents only, since both FLDs' latents of a frame are defined; the
-propagated ones follow from them at run time. The output is an rsl-rl checkpoint (the teacher's
-critic and optimizer state, the student's actor, the same iteration) that ``lowlevel train
---resume`` continues with PPO on the new FLD.
+propagated ones follow from them at run time. The critic is cloned the same way (its old-latent
+values as the target). The output is a weights-only rsl-rl checkpoint (actor and critic, the same
+iteration) that ``lowlevel train --resume`` continues with PPO on the new FLD.
 
 Measured (iteration 11450, segment 51 -> 101, 512 robots, 150 iterations of 48 steps, 7.5 min at 2
-threads): the action gap (mean squared difference) fell from 0.187 to 0.0006, and the evaluation of
+threads, actor only; with the critic, 100 iterations: 0.187 -> 0.00065): the action gap (mean squared difference) fell from 0.187 to 0.0006, and the evaluation of
 the re-keyed prior on the new FLD equals the old one's on the old FLD per frame (mean joint RMSE
 0.121 / 0.121, trot 0.083 / 0.083, walk 0.131 / 0.132, no falls); with propagated latents it was
 0.134 against 0.126, which the PPO that follows trains.
@@ -36,8 +36,8 @@ import torch
 from tensordict import TensorDict
 
 from . import config as cfgmod
-from .checkpoints import load_checkpoint
-from .lowlevel import load_config, make_env, make_library, runner_config
+from .checkpoints import weights_only
+from .lowlevel import load_config, make_env, make_library, resume, runner_config
 
 
 def teacher_observation(obs: TensorDict, env, old_lib) -> TensorDict:
@@ -63,11 +63,8 @@ def rekey(cfg: dict, checkpoint: pathlib.Path, old_fld: pathlib.Path, new_fld: p
     old_lib = make_library(old_fld, data)
     if old_lib.names != env.lib.names:
         raise ValueError("rekey: the two FLDs were given different motion sets")
-    load_checkpoint(checkpoint, ("actor_state_dict", "critic_state_dict"))
     runner = OnPolicyRunner(env, runner_config(cfg), log_dir=None, device="cpu")
-    slim = "optimizer_state_dict" not in torch.load(checkpoint, weights_only=False)
-    runner.load(str(checkpoint), load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": True}
-                if slim else None)
+    resume(runner, checkpoint)  # PPO's optimizer is not used here
     student, critic = runner.alg.actor, runner.alg.critic
     teacher, teacher_critic = copy.deepcopy(student).eval(), copy.deepcopy(critic).eval()
     # the normalisers and the noise stay the teacher's; the critic is cloned too, since PPO on a
@@ -106,12 +103,10 @@ def rekey(cfg: dict, checkpoint: pathlib.Path, old_fld: pathlib.Path, new_fld: p
         log.append(row)
         print(" ".join(f"{k} {v:.5f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()), flush=True)
         if (it + 1) % 10 == 0 or it + 1 == iterations:
-            runner.save(str(out / "rekeyed.pt"), infos={"rekey": {"from": str(checkpoint), "old_fld": str(old_fld),
-                                                                  "fld": str(new_fld), "iterations": it + 1}})
-            # weights only: the optimizer here is not PPO's, and `lowlevel train --resume` treats a
-            # checkpoint without one as a weights-only resume (small first learning rate)
-            ck = torch.load(out / "rekeyed.pt", weights_only=False)
-            torch.save({k: v for k, v in ck.items() if "optimizer" not in k}, out / "rekeyed.pt")
+            # weights only: PPO's optimizer state does not describe these weights
+            info = {"from": str(checkpoint), "old_fld": str(old_fld), "fld": str(new_fld), "iterations": it + 1}
+            torch.save(dict(weights_only(runner.alg.save()), iter=runner.current_learning_iteration,
+                            infos={"rekey": info}), out / "rekeyed.pt")
     return log
 
 
