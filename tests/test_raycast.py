@@ -108,6 +108,20 @@ def test_batched_sparse_cone_is_the_nodes_reduction_of_the_same_rays():
     assert (batch < cone.max_range).any() and (batch == cone.max_range).any()
 
 
+def test_centre_ranges_are_reduce_batch_of_the_centre_points():
+    """cast_batch skips the binning; that is only right if every bin centre lands in its own bin."""
+    cone = SparseCone(num_azimuth=24, num_elevation=6, min_range=0.5, max_range=8.0)
+    rng = np.random.default_rng(3)
+    t = rng.uniform(-1.0, 12.0, (7, cone.size))
+    t[0, :5] = [-1.0, np.nan, 0.2, 0.5001, 7.999]
+    want = cone.reduce_batch(cone.directions[None] * np.where(t >= 0, t, np.nan)[..., None])
+    got = cone.reduce_centre_ranges(t)
+    assert got.dtype == np.float32 and got.shape == want.shape
+    np.testing.assert_array_equal(got, want)
+    assert (got == cone.max_range).any() and (got < cone.max_range).any()
+    assert got[0, 3] == np.float32(0.5001) and got[0, 2] == cone.max_range
+
+
 def test_reduce_batch_handles_empty_and_nan_rows():
     cone = SparseCone()
     pts = np.full((2, 5, 3), np.nan)

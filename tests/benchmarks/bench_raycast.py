@@ -63,6 +63,25 @@ def agreement(seeds: int) -> None:
         print(f"{name:16s} {bad:3d} rays, largest distance difference {worst:.2e} m")
 
 
+def open3d_floor(num_rays: int, repeats: int) -> tuple[float, float]:
+    """p50 ms of ``cast_rays`` for ``num_rays`` downward rays on a scene of two triangles, 1 and 2
+    threads: what open3d's Embree binding costs a ray whatever the terrain (traversal is trivial)."""
+    import open3d as o3d
+
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(num_rays, 3))
+    d[:, 2] = -np.abs(d[:, 2])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rays = o3d.core.Tensor.from_numpy(np.c_[np.zeros((num_rays, 2)), np.full(num_rays, 0.76), d].astype(np.float32))
+    out = []
+    for threads in (1, 2):
+        scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
+        scene.add_triangles(o3d.core.Tensor(np.array([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0]], np.float32)),
+                            o3d.core.Tensor(np.array([[0, 1, 2], [0, 2, 3]], np.uint32)))
+        out.append(percentiles(lambda: scene.cast_rays(rays, nthreads=threads), repeats)[0])
+    return out[0], out[1]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=30)
@@ -88,7 +107,7 @@ def main() -> int:
         print(f"{name:16s} {cols[0]:>18s} {cols[1]:>18s} {cols[2]:>14s} {cols[3]:>14s}")
     cone = SparseCone()
     print(f"\nbatched sparse cone: {args.robots} robots x {cone.size} rays = {args.robots * cone.size} rays a call, "
-          "random poses on the course, p50 / p99 [ms] (cast only | cast + reduce_batch)")
+          "random poses on the course, p50 / p99 [ms] (cast only | cast_batch: rotate, cast, ranges)")
     rng = np.random.default_rng(0)
     for name in ("flat", "mixed", "curriculum"):
         sim = Simulator(SimConfig(terrain=name))
@@ -107,6 +126,9 @@ def main() -> int:
             b = percentiles(lambda: cone.cast_batch(rc, origins, rots), args.repeats)
             row.append(f"{threads} thr: {a[0]:6.2f} / {a[1]:6.2f} | {b[0]:6.2f} / {b[1]:6.2f}")
         print(f"{name:12s} " + "    ".join(row))
+    floor = open3d_floor(args.robots * cone.size, args.repeats)
+    print(f"open3d floor: the same number of rays on a two-triangle plane, p50 [ms]: "
+          f"1 thr {floor[0]:.2f} ({floor[0] / (args.robots * cone.size) * 1e6:.0f} ns a ray), 2 thr {floor[1]:.2f}")
     print("aim (issue 9): batched cone, 512 robots, under 5 ms on 2 threads")
     return 0
 

@@ -4,7 +4,7 @@ Bins are azimuth x elevation around the LiDAR origin, axes of the base frame; ea
 range of the points that fall in it, clipped to ``max_range``; an empty bin reads ``max_range`` (no
 return = nothing near). The default, 36 azimuths x 8 elevations over the VLP-16's +-15 deg, is 288
 values whatever the cloud. Training casts one ray per bin centre (``directions``) and passes the hits
-through the same ``reduce``.
+through the same rule (``reduce_centre_ranges``: ``reduce`` of points on the bin centres).
 """
 
 from __future__ import annotations
@@ -76,10 +76,26 @@ class SparseCone:
             np.minimum.at(out, robot[ok] * self.size + ia[ok] * self.num_elevation + ie[ok], np.minimum(r[ok], self.max_range))
         return out.reshape(n, self.size).astype(np.float32)
 
+    def reduce_centre_ranges(self, t: np.ndarray) -> np.ndarray:
+        """Distances [N, size] along the bin centres (``directions``; < 0 or NaN: no return) -> ranges
+        [N, size] (float32): ``reduce_batch`` of the points ``directions * t`` without its binning.
+
+        A bin's centre lies in that bin, so each such point is its own bin's only point and the
+        binning (arctan2, arcsin, ``minimum.at``: ~5 ms for 512 robots) only keeps the range gate and
+        the clip. ``tests/test_raycast.py`` checks this equals ``reduce_batch`` of the same points."""
+        t = np.asarray(t, dtype=np.float64)
+        r = t * self._centre_norms  # |directions * t| as reduce_batch computes it, to rounding
+        return np.where(r >= self.min_range, np.minimum(r, self.max_range), self.max_range).astype(np.float32)
+
+    @cached_property
+    def _centre_norms(self) -> np.ndarray:
+        return np.sqrt(np.einsum("ij,ij->i", self.directions, self.directions))
+
     def cast_batch(self, caster, origins: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         """Training's sparse cone for N robots in one call: one ray per bin centre from each LiDAR
         origin [N, 3] (world) with base orientation [N, 3, 3], cast on ``caster``
-        (``anymal_prior_sim.raycast.TerrainRaycaster``), then ``reduce_batch`` -> ranges [N, size]."""
+        (``anymal_prior_sim.raycast.TerrainRaycaster``) -> ranges [N, size]: the node's ``reduce`` of
+        those hits, computed as ``reduce_centre_ranges``."""
         world = self.directions @ np.swapaxes(rotations, -1, -2)               # [N, size, 3] (einsum: 4x slower)
         t = caster.cast(np.asarray(origins)[:, None, :], world, self.max_range)  # [N, size], -1: none
-        return self.reduce_batch(self.directions[None] * np.where(t >= 0.0, t, np.nan)[..., None])
+        return self.reduce_centre_ranges(t)
