@@ -10,7 +10,7 @@ import torch
 from anymal_prior_sim.params import ConfigError
 from anymal_prior_training import config as cfgmod
 from anymal_prior_training.fld.evaluate import nearest_centroid_accuracy, per_frame
-from anymal_prior_policy.latent import LatentParams
+from anymal_prior_policy.latent import STILL_AMPLITUDE, LatentParams
 from anymal_prior_training.fld.model import FLD, fft_params
 from anymal_prior_training.fld.train import SCHEMA, load_model, train
 from anymal_prior_training.motion import gaits
@@ -50,6 +50,17 @@ def test_latent_interface_round_trip_and_advance():
     np.testing.assert_allclose(obs[:5], [np.sin(2 * np.pi * 0.9), np.cos(2 * np.pi * 0.9), 2.0, 0.5, 0.0])
     with pytest.raises(ValueError, match="7 values, expected 4 x 2"):
         LatentParams.from_command(np.zeros(7), 2)
+
+
+def test_a_channel_without_amplitude_is_observed_at_frequency_zero():
+    mean, std = np.full((3, 2), 0.5), np.full((3, 2), 2.0)
+    still = LatentParams(np.array([0.3, 0.3]), np.array([13.6, 1.2]), np.array([3e-8, 0.5]), np.array([0.1, 0.2]))
+    started = LatentParams(still.phase, np.array([0.0, 1.2]), still.amplitude, still.offset)
+    np.testing.assert_array_equal(still.observation(mean, std), started.observation(mean, std))
+    assert still.observation(mean, std)[2] == pytest.approx((0.0 - 0.5) / 2.0)
+    moving = LatentParams(still.phase, still.frequency, np.array([2 * STILL_AMPLITUDE, 0.5]), still.offset)
+    assert moving.observation(mean, std)[2] == pytest.approx((13.6 - 0.5) / 2.0)  # a moving channel keeps its f
+    assert still.frequency[0] == 13.6  # the latent itself (what propagates) is not changed
 
 
 def test_a_short_training_run_lowers_the_loss(tmp_path):

@@ -20,6 +20,8 @@ evaluation all do exactly this, and the low-level policy is trained on it):
   3. Switching motion: go back to 1 with the new motion's latent (its phase from the new clip, not
      continued from the old one).
   4. Feed ``observation(fab_mean, fab_std)`` with the statistics recorded in the policy's manifest.
+     A channel whose amplitude is below ``STILL_AMPLITUDE`` has no oscillation and is fed frequency
+     0 whatever its f says (see ``observation``).
 A high-level policy that outputs a ``command`` instead is read with ``from_command`` and fed the same
 way. Phase unit: cycles (not radians); channel order: the FLD's latent channels 0..C-1.
 """
@@ -32,6 +34,9 @@ import numpy as np
 
 COMMAND_FIELDS = ("phase", "frequency", "amplitude", "offset")
 PHASE_UNIT = "cycles"
+# Below this |amplitude| a channel carries no motion (the encoder gives ~1e-8 on a quiet stance; the
+# smallest amplitude of any moving clip is 0.019): its frequency is read as 0.
+STILL_AMPLITUDE = 1e-3
 
 
 @dataclass
@@ -57,8 +62,14 @@ class LatentParams:
         return cls(r[..., 0] % 1.0, r[..., 1], r[..., 2], r[..., 3])
 
     def observation(self, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
-        """``mean``/``std`` [3, C]: statistics of (f, a, b) over the dataset."""
-        fab = (np.stack([self.frequency, self.amplitude, self.offset], -2) - mean) / std
+        """``mean``/``std`` [3, C]: statistics of (f, a, b) over the dataset (the encoder's outputs).
+
+        The FFT frequency of a channel without amplitude is the argmax of a spectrum of rounding
+        noise (8-14 Hz on the quiet stance, 5.5 std out), while a started, propagated one has the
+        phase rate, 0 Hz: the same stance reached the policy as two unrelated latents, and it stood
+        on one and drifted ~0.08 m/s on the other. Frequency 0 for such channels makes them one."""
+        f = np.where(np.abs(self.amplitude) < STILL_AMPLITUDE, 0.0, self.frequency)
+        fab = (np.stack([f, self.amplitude, self.offset], -2) - mean) / std
         ang = 2 * np.pi * self.phase
         return np.concatenate([np.sin(ang)[..., None, :], np.cos(ang)[..., None, :], fab], -2).swapaxes(-1, -2).reshape(
             *self.phase.shape[:-1], -1)
