@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from anymal_prior_policy.latent import STILL_AMPLITUDE
 from anymal_prior_policy.manifest import ManifestError, check_manifest, load_manifest, sha256
 from anymal_prior_policy.onnx_policy import OnnxPolicy
 from anymal_prior_sim import robot as R
@@ -100,6 +101,8 @@ def test_a_policy_whose_manifest_disagrees_is_refused(setup, tmp_path):
     attempt(lambda m: m["fld"]["fab_std"][0].__setitem__(0, 9.0), r"fld\.fab_std")
     attempt(lambda m: m.update(format="something/9"), "manifest format")
     attempt(lambda m: m["files"]["policy"].update(sha256="0" * 64), r"files\.policy: policy\.onnx does not match its sha256")
+    attempt(lambda m: m["latent"].update(still_amplitude=0.1), r"latent\.still_amplitude: the policy has 0\.1")
+    assert good["latent"]["still_amplitude"] == STILL_AMPLITUDE
 
 
 def test_manifest_check_names_the_field_on_its_own(tmp_path):

@@ -33,7 +33,7 @@ from . import config as cfgmod
 from .checkpoints import load_checkpoint, weights_only
 from .envs.lowlevel_env import LowLevelEnv
 from .envs.motion_library import MotionLibrary
-from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT
+from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT, STILL_AMPLITUDE
 from .fld.train import load_clips, load_model
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parents[1] / "artifacts"
@@ -164,7 +164,8 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: path
         "latent": {"phase_unit": PHASE_UNIT, "fields_per_channel": list(COMMAND_FIELDS),
                    "channel_order": "FLD latent channels 0..C-1", "propagation": "phase += frequency * dt each policy "
                    "step, frequency/amplitude/offset held; a new motion restarts from its start_latent (anymal_prior_policy/latent.py)",
-                   "observation": "per channel: sin(2 pi phase), cos(2 pi phase), (f, a, b - fab_mean) / fab_std"},
+                   "observation": "per channel: sin(2 pi phase), cos(2 pi phase), (f, a, b - fab_mean) / fab_std, "
+                   "f read as 0 where |a| < still_amplitude", "still_amplitude": STILL_AMPLITUDE},
         "motions": motion_table(lib),
         "clip_set_sha256": clip_set_hash(lib.clips),
         "synthetic_motion_data": any(c.synthetic for c in lib.clips),
