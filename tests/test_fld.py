@@ -13,6 +13,7 @@ from anymal_prior_training.fld.evaluate import nearest_centroid_accuracy, per_fr
 from anymal_prior_policy.latent import STILL_AMPLITUDE, LatentParams
 from anymal_prior_training.fld.model import FLD, fft_params
 from anymal_prior_training.fld.train import SCHEMA, load_model, train
+from anymal_prior_training.lowlevel import DEFAULT_FLD
 from anymal_prior_training.motion import gaits
 
 SHIPPED = pathlib.Path(__file__).resolve().parents[1] / "training" / "artifacts" / "fld_synthetic_h31"
@@ -95,7 +96,7 @@ def test_shipped_model_separates_the_gaits():
     assert nearest_centroid_accuracy(feats) > 0.95
 
 
-STEER = SHIPPED.parent / "fld_steer_h51"
+STEER = DEFAULT_FLD  # the FLD the shipped prior is trained on
 
 
 def test_shipped_steering_model_tells_left_from_right():

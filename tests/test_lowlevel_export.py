@@ -15,7 +15,7 @@ from anymal_prior_training import config as cfgmod
 from anymal_prior_training.eval_lowlevel import load_policy, manifest_fld
 from anymal_prior_training.fld.train import SCHEMA as FLD_SCHEMA
 from anymal_prior_training.fld.train import train as train_fld
-from anymal_prior_training.lowlevel import MANIFEST_FORMAT, export, load_config, make_env, runner_config
+from anymal_prior_training.lowlevel import DEFAULT_FLD, MANIFEST_FORMAT, export, load_config, make_env, runner_config
 from anymal_prior_training.motion import clip as C
 from anymal_prior_training.motion import gaits
 
@@ -146,3 +146,5 @@ def test_the_shipped_prior_was_trained_with_lowlevel_run_yaml():
     cfg["env"]["nthread"] = trained["env"]["nthread"]
     assert json.loads(json.dumps(cfg)) == trained
     assert shipped["actuation"] == R.Actuation().manifest() and shipped["format"] == MANIFEST_FORMAT
+    shipped_fld = (cfgmod.CONFIG_DIR.parent / "artifacts" / "lowlevel" / shipped["files"]["fld"]["path"]).resolve()
+    assert shipped_fld == (DEFAULT_FLD / "fld.pt").resolve()  # training's default FLD is the shipped prior's

@@ -5,7 +5,7 @@
   python -m anymal_prior_training.lowlevel train --out runs/lowlevel/b --resume training/artifacts/lowlevel/checkpoint.pt
 
 Clips: the built-in SYNTHETIC gait library unless --data names a folder of clips; FLD: the shipped
-model in training/artifacts/fld_steer_h51 unless --fld names another run. rsl-rl prints each
+model in training/artifacts/fld_steer_h101 unless --fld names another run. rsl-rl prints each
 iteration with its ETA; TensorBoard logs, checkpoints every ``save_interval`` iterations.
 """
 
@@ -37,7 +37,7 @@ from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT, STILL_AMPLITU
 from .fld.train import load_clips, load_model
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parents[1] / "artifacts"
-DEFAULT_FLD = ARTIFACTS / "fld_steer_h51"
+DEFAULT_FLD = ARTIFACTS / "fld_steer_h101"
 MANIFEST_FORMAT = LOWLEVEL_FORMAT
 SLIM_RESUME_LR = 1e-5  # the learning rate a weights-only resume starts at (rsl-rl's adaptive floor)
 

@@ -1,8 +1,10 @@
 """Re-key a trained low-level prior to another FLD: teach it the new latent by cloning itself.
 
   python -m anymal_prior_training.rekey --config training/configs/lowlevel_run.yaml \
-      --checkpoint training/artifacts/lowlevel/checkpoint.pt --old-fld training/artifacts/fld_steer_h51 \
+      --checkpoint prior_11450.pt --old-fld training/artifacts/fld_steer_h51 \
       --fld training/artifacts/fld_steer_h101 --data data/motions/synthetic_steer --out runs/lowlevel/rekey
+
+  (prior_11450.pt, the h51 prior shipped before: git show e091110:training/artifacts/lowlevel/checkpoint.pt > prior_11450.pt)
 
 Why: a new FLD (another segment length) describes the same motions with other latents, and PPO
 warm-started on them relearns the motions from the rewards. Tried from iteration 11450 on the
