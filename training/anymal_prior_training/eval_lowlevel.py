@@ -27,7 +27,6 @@ import torch  # noqa: E402
 
 from anymal_prior_policy.manifest import check_manifest, load_manifest  # noqa: E402
 from anymal_prior_policy.onnx_policy import OnnxPolicy  # noqa: E402
-from anymal_prior_policy.runtime import check_latent_rules  # noqa: E402
 from anymal_prior_sim import robot as R  # noqa: E402
 
 from . import config as cfgmod  # noqa: E402
@@ -40,7 +39,6 @@ def load_policy(folder: pathlib.Path, env) -> tuple[OnnxPolicy, dict]:
     """The exported ONNX policy, after its manifest has been checked against this environment."""
     manifest = load_manifest(folder)
     check_manifest(manifest, runtime_expectations(env))
-    check_latent_rules(manifest)
     return OnnxPolicy(pathlib.Path(folder) / manifest["files"]["policy"]["path"]), manifest
 
 

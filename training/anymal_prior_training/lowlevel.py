@@ -33,7 +33,7 @@ from . import config as cfgmod
 from .checkpoints import load_checkpoint, weights_only
 from .envs.lowlevel_env import LowLevelEnv
 from .envs.motion_library import MotionLibrary
-from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT, STILL_AMPLITUDE
+from anymal_prior_policy.latent import COMMAND_FIELDS, PHASE_UNIT
 from .fld.train import load_clips, load_model
 
 ARTIFACTS = pathlib.Path(__file__).resolve().parents[1] / "artifacts"
@@ -155,17 +155,18 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict, fld_dir: path
     rel = lambda f: os.path.relpath(pathlib.Path(f).resolve(), out.resolve())  # noqa: E731
     files = {"policy": {"path": "policy.onnx", "sha256": sha256(out / "policy.onnx")},
              "fld": {"path": rel(fld_dir / "fld.pt"), "sha256": sha256(fld_dir / "fld.pt")}}
+    expected = runtime_expectations(env)
     manifest = {
         "format": LOWLEVEL_FORMAT,
         "files": files,
-        **runtime_expectations(env),
+        **expected,
         "action": {"size": 12, "meaning": "joint position offset around the default stance",
                    "scale": env.actuation.action_scale, "clip": cfg["env"]["clip_actions"]},
-        "latent": {"phase_unit": PHASE_UNIT, "fields_per_channel": list(COMMAND_FIELDS),
+        "latent": {**expected["latent"], "phase_unit": PHASE_UNIT, "fields_per_channel": list(COMMAND_FIELDS),
                    "channel_order": "FLD latent channels 0..C-1", "propagation": "phase += frequency * dt each policy "
                    "step, frequency/amplitude/offset held; a new motion restarts from its start_latent (anymal_prior_policy/latent.py)",
                    "observation": "per channel: sin(2 pi phase), cos(2 pi phase), (f, a, b - fab_mean) / fab_std, "
-                   "f read as 0 where |a| < still_amplitude", "still_amplitude": STILL_AMPLITUDE},
+                   "f read as 0 where |a| < still_amplitude"},
         "motions": motion_table(lib),
         "clip_set_sha256": clip_set_hash(lib.clips),
         "synthetic_motion_data": any(c.synthetic for c in lib.clips),

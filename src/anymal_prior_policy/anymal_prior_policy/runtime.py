@@ -29,7 +29,7 @@ def lowlevel_expectations(channels: int) -> dict:
     return {"observation": layout.manifest(), "observation_size": layout.size, "joint_names": list(R.JOINT_NAMES),
             "default_joint_pos": R.DEFAULT_Q.tolist(),
             "rates": {"physics_hz": 1.0 / timing.physics_dt, "policy_hz": 1.0 / timing.control_dt},
-            "actuation": act.manifest()}
+            "actuation": act.manifest(), "latent": {"still_amplitude": STILL_AMPLITUDE}}
 
 
 def student_expectations(scan_points: int, cone_bins: int) -> dict:
@@ -38,16 +38,6 @@ def student_expectations(scan_points: int, cone_bins: int) -> dict:
     return {"observation": layout.manifest(), "observation_size": layout.size, "joint_names": list(R.JOINT_NAMES),
             "action": [{"name": n, "size": s} for n, s in HIGHLEVEL_ACTION],
             "rates": {"policy_hz": 1.0 / timing.control_dt}, "actuation": R.Actuation().manifest()}
-
-
-def check_latent_rules(manifest: dict) -> None:
-    """The latent rules an export was trained under that its numbers do not show: the amplitude below
-    which a channel is fed frequency 0 (``latent.STILL_AMPLITUDE``). Exports from before the rule
-    lack the key and pass: their runtime latents (started with the phase rate) are unchanged by it."""
-    still = (manifest.get("latent") or {}).get("still_amplitude", STILL_AMPLITUDE)
-    if still != STILL_AMPLITUDE:
-        raise ManifestError(f"{manifest.get('_path', 'manifest')}: latent.still_amplitude: the policy has {still!r}, "
-                            f"this runtime {STILL_AMPLITUDE}")
 
 
 @dataclass
@@ -74,7 +64,6 @@ class LowLevel:
         except (KeyError, TypeError, ValueError) as e:
             raise ManifestError(f"{m['_path']}: field {e} missing or malformed") from None
         check_manifest(m, lowlevel_expectations(self.channels))
-        check_latent_rules(m)
         if self.fab_mean.shape != (3, self.channels) or self.fab_std.shape != (3, self.channels) or (self.fab_std <= 0).any():
             raise ManifestError(f"{m['_path']}: fld.fab_mean/fab_std: expected [3, {self.channels}] with std > 0")
         self.manifest = m

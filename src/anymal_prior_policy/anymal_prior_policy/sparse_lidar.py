@@ -83,13 +83,8 @@ class SparseCone:
         A bin's centre lies in that bin, so each such point is its own bin's only point and the
         binning (arctan2, arcsin, ``minimum.at``: ~5 ms for 512 robots) only keeps the range gate and
         the clip. ``tests/test_raycast.py`` checks this equals ``reduce_batch`` of the same points."""
-        t = np.asarray(t, dtype=np.float64)
-        r = t * self._centre_norms  # |directions * t| as reduce_batch computes it, to rounding
+        r = np.asarray(t, dtype=np.float64)  # |directions * t| = t: the centres are unit vectors
         return np.where(r >= self.min_range, np.minimum(r, self.max_range), self.max_range).astype(np.float32)
-
-    @cached_property
-    def _centre_norms(self) -> np.ndarray:
-        return np.sqrt(np.einsum("ij,ij->i", self.directions, self.directions))
 
     def cast_batch(self, caster, origins: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         """Training's sparse cone for N robots in one call: one ray per bin centre from each LiDAR
