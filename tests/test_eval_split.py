@@ -3,13 +3,16 @@
 import numpy as np
 import pytest
 
+from anymal_prior_sim import robot as R
 from anymal_prior_training.eval_lowlevel import _error_split
 
 
-def _rec(q: np.ndarray, ref: np.ndarray, dec: np.ndarray | None = None) -> dict:
+def _rec(q: np.ndarray, ref: np.ndarray, dec: np.ndarray | None = None, sat: np.ndarray | None = None) -> dict:
     t = len(q)
     dec = np.full_like(q, np.nan) if dec is None else dec
-    return {"q": q[:, None], "q_ref": ref[:, None], "q_dec": dec[:, None], "fell": np.zeros((t, 1), bool)}
+    sat = np.zeros_like(q) if sat is None else sat
+    return {"q": q[:, None], "q_ref": ref[:, None], "q_dec": dec[:, None], "saturated": sat[:, None],
+            "fell": np.zeros((t, 1), bool)}
 
 
 def test_an_offset_pose_is_bias_and_a_damped_swing_is_a_low_amplitude_ratio():
@@ -38,3 +41,16 @@ def test_the_latent_floor_is_the_decoders_distance_to_the_reference():
     assert out["latent_floor_rad"] == pytest.approx(0.05, abs=1e-9)
     assert out["joint_rmse_to_decoded_rad"] == pytest.approx(np.sqrt(((0.02 * np.cos(t[50:])) ** 2).mean()), rel=1e-9)
     assert _error_split(_rec(q, ref), 0, settle=50)["latent_floor_rad"] is None  # no decoder: no floor
+
+
+def test_saturation_and_peak_speed_are_measured_after_the_first_second():
+    t = np.arange(300) * 0.02
+    ref = np.tile(0.3 * np.sin(2 * np.pi * t)[:, None], (1, 12))  # peak 0.6 pi rad/s
+    sat = np.zeros((300, 12))
+    sat[:50] = 1.0          # clipped throughout the settling second: not counted
+    sat[50:, 2] = 0.5       # one knee clipped on half its physics steps afterwards
+    out = _error_split(_rec(ref, ref, sat=sat), 0, settle=50)
+    assert out["torque_saturated"] == pytest.approx(0.5 / 12)
+    assert out["torque_saturated_worst_joint"] == pytest.approx(0.5)
+    assert out["reference_peak_joint_speed_ratio"] == pytest.approx(0.6 * np.pi / R.VELOCITY_LIMIT, rel=1e-2)
+    assert out["peak_joint_speed_ratio"] == out["reference_peak_joint_speed_ratio"]

@@ -246,6 +246,19 @@ def test_falling_robot_terminates(env):
     assert done.all() and extras["log"]["Episode/fall_rate"] == 1.0 and not extras["time_outs"].any()
 
 
+def test_the_backend_counts_the_physics_steps_the_motor_envelope_clipped(env):
+    """torque_saturated is the share of a control step's physics steps whose PD torque the motor's
+    speed-torque envelope cut (the evaluation's measure of what the motor could not give)."""
+    q = env.backend.qpos[:, env.backend.qadr].copy()
+    far = q.copy()
+    far[:4] += 2.0                              # 160 N m demanded from robots 0-3: over the 80 N m limit
+    env.backend.step(far, env.timing.decimation)
+    sat = env.backend.read()["torque_saturated"]
+    assert sat.shape == (8, 12) and (sat[:4] == 1.0).all()
+    lo, hi = env.actuation.torque_bounds(np.zeros(12))
+    assert (sat[4:] == 0.0).all() and hi.max() < 160.0  # held where they stand: nothing clipped
+
+
 def _deviation_rates(cfg, library, steps: int) -> list[float]:
     cfg["env"].update(push_max_vel=0.0, switch_interval_s=[0.0, 0.0])
     env = LowLevelEnv(cfg, library, seed=3)

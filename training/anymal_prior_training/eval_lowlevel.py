@@ -56,7 +56,7 @@ def start_motions(env, clips: np.ndarray, propagated: np.ndarray) -> None:
 
 
 def run(env, policy, steps: int, switch: dict[int, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-    rec = {k: [] for k in ("q", "q_ref", "q_dec", "v", "w", "pos", "contact", "fell")}
+    rec = {k: [] for k in ("q", "q_ref", "q_dec", "v", "w", "pos", "contact", "saturated", "fell")}
     obs = env.get_observations()
     alive = np.ones(env.num_envs, bool)
     for t in range(steps):
@@ -76,6 +76,7 @@ def run(env, policy, steps: int, switch: dict[int, np.ndarray] | None = None) ->
         rec["w"].append(base["ang_vel"][:, 2])
         rec["pos"].append(env.state["qpos"][:, :2])
         rec["contact"].append(env.state["foot_force"] > 1.0)
+        rec["saturated"].append(env.state["torque_saturated"])
         rec["fell"].append(~alive)
     return {k: np.array(v) for k, v in rec.items()}
 
@@ -136,11 +137,15 @@ def _error_split(rec: dict, k: int, settle: int) -> dict:
     reference's (``amplitude_ratio``, std of q over std of q_ref, joints with a moving reference), and
     how well the latent the policy saw describes the reference at all (``latent_floor``: the FLD
     decoder's joint positions from that latent against the clip's; ``to_decoded``: the robot's
-    against the decoder's)."""
+    against the decoder's), and whether the motor could have done more (``torque_saturated``: the share
+    of physics steps, over joints, whose torque the speed-torque envelope clipped; the robot's and the
+    reference's peak joint speed, over a control step, against ``robot.VELOCITY_LIMIT``)."""
     ok = ~rec["fell"][settle:, k]
     if not ok.any():
         return dict.fromkeys(("joint_bias_rad", "joint_rmse_unbiased_rad", "joint_amplitude_ratio",
-                              "latent_floor_rad", "joint_rmse_to_decoded_rad"))
+                              "latent_floor_rad", "joint_rmse_to_decoded_rad", "torque_saturated",
+                              "torque_saturated_worst_joint", "peak_joint_speed_ratio",
+                              "reference_peak_joint_speed_ratio"))
     q, ref = rec["q"][settle:, k][ok], rec["q_ref"][settle:, k][ok]
     err = q - ref
     bias = err.mean(0)
@@ -149,9 +154,17 @@ def _error_split(rec: dict, k: int, settle: int) -> dict:
     dec = rec["q_dec"][settle:, k][ok]
     floor = float(np.sqrt(((dec - ref) ** 2).mean())) if np.isfinite(dec).all() else None
     to_dec = float(np.sqrt(((q - dec) ** 2).mean())) if floor is not None else None
+    sat = rec["saturated"][settle:, k][ok]  # [T, 12]: share of physics steps the motor envelope clipped
     return {"joint_bias_rad": float(np.sqrt((bias ** 2).mean())),
             "joint_rmse_unbiased_rad": float(np.sqrt(((err - bias) ** 2).mean())), "joint_amplitude_ratio": ratio,
-            "latent_floor_rad": floor, "joint_rmse_to_decoded_rad": to_dec}
+            "latent_floor_rad": floor, "joint_rmse_to_decoded_rad": to_dec,
+            "torque_saturated": float(sat.mean()), "torque_saturated_worst_joint": float(sat.mean(0).max()),
+            "peak_joint_speed_ratio": _peak_speed(q), "reference_peak_joint_speed_ratio": _peak_speed(ref)}
+
+
+def _peak_speed(q: np.ndarray) -> float:
+    """Largest joint speed over one control step [T, 12], as a share of the motor's velocity limit."""
+    return float(np.abs(np.diff(q, axis=0)).max() / R.Timing().control_dt / R.VELOCITY_LIMIT) if len(q) > 1 else 0.0
 
 
 def coverage_table(m: dict) -> str:
@@ -187,6 +200,7 @@ def summarise(m: dict) -> dict:
             "forward_joint_bias_rad": _by_gait(ok, mode, "joint_bias_rad"),
             "stand_joint_bias_rad": [r[mode].get("joint_bias_rad") for r in ok if r["kind"] == "stand"],
             "forward_latent_floor_rad": _by_gait(ok, mode, "latent_floor_rad"),
+            "forward_torque_saturated": _by_gait(ok, mode, "torque_saturated"),
             "mean_latent_floor_rad": _mean([r[mode].get("latent_floor_rad") for r in ok]),
             "mean_joint_rmse": float(np.mean([r[mode]["joint_rmse_rad"] for r in ok])) if ok else None,
         }

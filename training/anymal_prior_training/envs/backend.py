@@ -52,6 +52,7 @@ class MujocoBatchBackend(RobotIndices):
         self.qpos, self.qvel, self.ctrl = (self.batch.bind(k) for k in ("qpos", "qvel", "ctrl"))
         self._friction = self._mass = None
         self._demand = np.zeros((num_envs, R.NUM_JOINTS))
+        self._saturated = np.zeros((num_envs, R.NUM_JOINTS))
 
     def set_state(self, ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
         self.qpos[ids] = qpos
@@ -62,13 +63,14 @@ class MujocoBatchBackend(RobotIndices):
         """``substeps`` physics steps towards joint targets; the actuator model runs every physics
         step (one ``batch.step`` each), as in the simulator: the torque-speed envelope depends on the
         velocity of that step."""
-        demand = np.zeros_like(self._demand)
+        demand, saturated = np.zeros_like(self._demand), np.zeros_like(self._saturated)
         for _ in range(substeps):
             tau, d = self.actuation.torque(q_target, self.qpos[:, self.qadr], self.qvel[:, self.vadr])
             self.ctrl[:, self.act] = tau
             demand += np.abs(d)
+            saturated += tau != d
             self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
-        self._demand = demand / substeps
+        self._demand, self._saturated = demand / substeps, saturated / substeps
 
     def read(self) -> dict[str, np.ndarray]:
         sd = self.batch.bind("sensordata")
@@ -78,6 +80,7 @@ class MujocoBatchBackend(RobotIndices):
             "joint_pos": self.qpos[:, self.qadr], "joint_vel": self.qvel[:, self.vadr],
             "torque": self.batch.bind("actuator_force")[:, self.act].copy(),
             "torque_demand": self._demand.copy(),  # mean |PD demand| over the last control period
+            "torque_saturated": self._saturated.copy(),  # share of its physics steps the motor's envelope clipped
             "foot_pos": self.batch.bind("site_xpos")[:, self.foot_sites].copy(),
             "foot_force": touch("FOOT"), "thigh_contact": touch("THIGH") > 0, "shank_contact": touch("SHANK") > 0,
             "base_contact": sd[:, self.touch["base_touch"]] > 0,

@@ -54,6 +54,7 @@ class MujocoWarpBackend(RobotIndices):
         self._vadr_t = torch.as_tensor(self.vadr, device=self.qpos_t.device)
         self._act_t = torch.as_tensor(self.act, device=self.qpos_t.device)
         self._demand = torch.zeros((num_envs, R.NUM_JOINTS), device=self.qpos_t.device)
+        self._saturated = torch.zeros_like(self._demand)
         self._sensordata = None
 
     # --- the PhysicsBackend interface --------------------------------------------------------
@@ -77,19 +78,20 @@ class MujocoWarpBackend(RobotIndices):
         """As ``MujocoBatchBackend.step``: the actuator model every physics step, here in torch on
         Warp's own arrays."""
         target = torch.as_tensor(q_target, dtype=self.qpos_t.dtype, device=self.qpos_t.device)
-        demand = torch.zeros_like(self._demand)
+        demand, saturated = torch.zeros_like(self._demand), torch.zeros_like(self._saturated)
         with self.wp.ScopedDevice(self.device):
             for _ in range(substeps):
                 tau, dem = self.actuation.torque(target, self.qpos_t[:, self._qadr_t], self.qvel_t[:, self._vadr_t])
                 self.ctrl_t[:, self._act_t] = tau
                 demand += dem.abs()
+                saturated += tau != dem
                 self.mjw.step(self.m, self.d)
             # as mujoco.batch's step(stage=VEL): positions and velocities (sites) of the state reached,
             # contact sensors (acceleration stage) as the last step computed them
             self._sensordata = self.wp.clone(self.d.sensordata)
             self.mjw.fwd_position(self.m, self.d)
             self.mjw.fwd_velocity(self.m, self.d)
-        self._demand = demand / substeps
+        self._demand, self._saturated = demand / substeps, saturated / substeps
 
     def read(self) -> dict[str, np.ndarray]:
         np_ = lambda a: a.numpy().astype(np.float64)  # noqa: E731 - one copy per field per control step
@@ -99,6 +101,7 @@ class MujocoWarpBackend(RobotIndices):
         return {
             "qpos": qpos, "qvel": qvel, "joint_pos": qpos[:, self.qadr], "joint_vel": qvel[:, self.vadr],
             "torque": np_(self.d.actuator_force)[:, self.act], "torque_demand": self._demand.cpu().numpy().astype(np.float64),
+            "torque_saturated": self._saturated.cpu().numpy().astype(np.float64),
             "foot_pos": np_(self.d.site_xpos)[:, self.foot_sites],
             "foot_force": touch("FOOT"), "thigh_contact": touch("THIGH") > 0, "shank_contact": touch("SHANK") > 0,
             "base_contact": sd[:, self.touch["base_touch"]] > 0,
