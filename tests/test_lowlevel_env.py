@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from anymal_prior_sim import robot as R
+from anymal_prior_sim.params import ConfigError
 from anymal_prior_training import config as cfgmod
 from anymal_prior_training.envs import rewards as RW
 from anymal_prior_training.envs.lowlevel_env import LowLevelEnv
@@ -257,6 +258,27 @@ def test_the_backend_counts_the_physics_steps_the_motor_envelope_clipped(env):
     assert sat.shape == (8, 12) and (sat[:4] == 1.0).all()
     lo, hi = env.actuation.torque_bounds(np.zeros(12))
     assert (sat[4:] == 0.0).all() and hi.max() < 160.0  # held where they stand: nothing clipped
+
+
+def test_focus_clips_take_their_share_of_the_draws_and_a_name_matching_none_is_refused(library):
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=8,
+                      overrides=["env.focus_clips=[trot]", "env.focus_fraction=1.0"])
+    env = LowLevelEnv(cfg, library, seed=2)
+    trot = [k for k, c in enumerate(library.clips) if "trot" in c.name]
+    assert len(trot) == 1 and len(library.clips) == 2
+    for _ in range(5):
+        env.reset_envs(np.arange(8))
+        assert (env.clip == trot[0]).all()
+    cfg["env"]["focus_fraction"] = 0.0  # off: both clips drawn again
+    env = LowLevelEnv(cfg, library, seed=2)
+    drawn = set()
+    for _ in range(5):
+        env.reset_envs(np.arange(8))
+        drawn |= set(env.clip.tolist())
+    assert drawn == {0, 1}
+    cfg["env"]["focus_clips"] = ["trot", "gallop"]
+    with pytest.raises(ConfigError, match="gallop"):
+        LowLevelEnv(cfg, library, seed=2)
 
 
 def _deviation_rates(cfg, library, steps: int) -> list[float]:

@@ -49,6 +49,7 @@ ENV_SCHEMA = {
     "reset_yaw_range": Spec(float, 0.0, 3.1416), "propagated_fraction": Spec(float, 0.0, 1.0),
     "latent_noise_phase": Spec(float, 0.0, 0.5), "latent_noise_fab": Spec(float, 0.0, 10.0),
     "switch_interval_s": Spec(list, 0.0, 3600.0, item=float, min_len=2), "sampling_floor": Spec(float, 0.0, 1.0),
+    "focus_clips": Spec(list, item=str), "focus_fraction": Spec(float, 0.0, 1.0),
     "max_heading_error": Spec(float, 0.0, 10.0), "max_position_error": Spec(float, 0.0, 100.0),
     "backend": Spec(str, choices=("batch", "warp")), "warp_device": Spec(str),
 }

@@ -21,6 +21,8 @@ env:
   latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
   sampling_floor: 1.0          # share of motions drawn uniformly; the rest by tracking error (1.0: all uniform)
+  focus_clips: []               # clip-name parts drawn for focus_fraction of the motions (not in the paper; [] is off)
+  focus_fraction: 0.0
   max_heading_error: 0.0       # [rad] end an episode whose heading left the reference's by more (0: off)
   max_position_error: 0.0      # [m] end an episode whose planar position left the reference's by more (0: off)
   backend: batch               # batch: mujoco.batch on CPU threads; warp: MuJoCo Warp (envs/warp_backend.py)

@@ -42,6 +42,14 @@
 #  - entropy_coef 0 (paper 0.002), since iteration 9650, with the noise reset to 0.1 there: under the
 #    entropy bonus the action noise climbs back (0.10 -> 0.12 in 275 iterations of run H; it had
 #    reached 0.29 by 8775, and that noise was what held the joints off the reference, above).
+#  - desired_kl 0.02 (paper 0.01), since iteration 13425 (tenth session): at action std 0.11 the
+#    adaptive schedule had brought the learning rate down to 3.4e-5. Measured: no clear gain (run S,
+#    at 13700: walk / trot joint RMSE 0.092 / 0.094 per frame, against 0.096 / 0.082 at 13500
+#    without it); kept because the shipped iteration was trained with it. With it, from 13500, the
+#    action noise reset to std 0.05 (`--reset-std 0.05`, run C), to test whether the held offset was
+#    still the noise's: it was not (standing offset 0.062 -> 0.066 rad at 13700, the one shipped).
+#  - focus_clips / focus_fraction (not in the paper) are off here. Run F tried [walk_forward,
+#    trot_forward] at 0.25 from 13700 (README): the walk's RMSE fell (0.103 -> 0.090), the trot's did not.
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
 # Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
@@ -64,6 +72,8 @@ env:
   latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
   sampling_floor: 0.3          # 30 % uniform, 70 % in proportion to each clip's velocity error: see header
+  focus_clips: []               # clip-name parts drawn for focus_fraction of the motions: see header
+  focus_fraction: 0.0
   max_heading_error: 0.6       # [rad] early termination on deviation from the reference (DeepMimic): see header
   max_position_error: 1.0      # [m] same, planar position integrated from the reference's velocities
   backend: batch               # batch: mujoco.batch on CPU threads; warp: MuJoCo Warp (envs/warp_backend.py)
@@ -90,7 +100,7 @@ ppo:
   schedule: adaptive
   lam: 0.95
   gamma: 0.99
-  desired_kl: 0.01
+  desired_kl: 0.02               # paper 0.01: see header
   clip_param: 0.2
   num_learning_epochs: 2         # paper: 5. Measured here (README): at equal wall time 2 epochs reached
                                  # mean reward 6.5 vs 4.8 after 24 min; the update is 2.4x cheaper

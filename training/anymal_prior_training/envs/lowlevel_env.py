@@ -24,6 +24,7 @@ from tensordict import TensorDict
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model
+from anymal_prior_sim.params import ConfigError
 from anymal_prior_sim.terrain import generate
 
 from anymal_prior_policy.latent import COMMAND_FIELDS, LatentParams, propagate
@@ -41,6 +42,17 @@ def make_backend(e: dict, model, actuation: R.Actuation) -> PhysicsBackend:
         from .warp_backend import MujocoWarpBackend
         return MujocoWarpBackend(model, e["num_envs"], actuation, device=e.get("warp_device", "cuda:0"))
     return MujocoBatchBackend(model, e["num_envs"], e["nthread"], actuation)
+
+
+def focus_clips(library: MotionLibrary, names: list[str]) -> np.ndarray:
+    """Indices of the clips whose names contain one of ``names``; a name that matches none is an
+    error (a typo would otherwise train without the focus it asked for)."""
+    found = [[k for k, c in enumerate(library.clips) if n in c.name] for n in names]
+    missing = [n for n, ks in zip(names, found) if not ks]
+    if missing:
+        raise ConfigError(f"env.focus_clips: {missing} match no clip of the library "
+                          f"(e.g. {[c.name for c in library.clips[:3]]})")
+    return np.array(sorted({k for ks in found for k in ks}), dtype=np.int64)
 
 
 class LowLevelEnv(VecEnv):
@@ -75,6 +87,7 @@ class LowLevelEnv(VecEnv):
         self.clip_error = np.ones(len(library))
         self.motion_error = np.zeros(n)
         self.motion_steps = np.zeros(n, dtype=np.int64)
+        self.focus = focus_clips(library, e["focus_clips"])
         # the reference's heading and planar position, integrated from its velocities since the motion
         # started, for early termination on deviation (env.max_heading_error / max_position_error)
         self.track_yaw = np.zeros(n)
@@ -172,6 +185,9 @@ class LowLevelEnv(VecEnv):
         floor = self.cfg["env"]["sampling_floor"]
         p = floor / len(self.lib) + (1.0 - floor) * self.clip_error / self.clip_error.sum()
         self.clip[ids] = self.rng.choice(len(self.lib), len(ids), p=p / p.sum())
+        if len(self.focus):  # env.focus_fraction of the draws: one of env.focus_clips, uniformly
+            hit = self.rng.random(len(ids)) < self.cfg["env"]["focus_fraction"]
+            self.clip[ids[hit]] = self.rng.choice(self.focus, int(hit.sum()))
         self.frame[ids] = self.rng.integers(0, self.lib.period[self.clip[ids]])
 
     def _start_latent(self, ids: np.ndarray) -> None:
