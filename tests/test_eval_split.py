@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from anymal_prior_sim import robot as R
-from anymal_prior_training.eval_lowlevel import _error_split
+from anymal_prior_training.eval_lowlevel import SPLIT_KEYS, _error_split
 
 
 def _rec(q: np.ndarray, ref: np.ndarray, dec: np.ndarray | None = None, sat: np.ndarray | None = None) -> dict:
@@ -54,3 +54,4 @@ def test_saturation_and_peak_speed_are_measured_after_the_first_second():
     assert out["torque_saturated_worst_joint"] == pytest.approx(0.5)
     assert out["reference_peak_joint_speed_ratio"] == pytest.approx(0.6 * np.pi / R.VELOCITY_LIMIT, rel=1e-2)
     assert out["peak_joint_speed_ratio"] == out["reference_peak_joint_speed_ratio"]
+    assert tuple(out) == SPLIT_KEYS  # the keys a fallen robot gets as None are the same ones

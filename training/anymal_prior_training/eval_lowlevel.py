@@ -131,6 +131,11 @@ def evaluate(policy_dir: pathlib.Path, out: pathlib.Path, fld: pathlib.Path, dat
     return metrics
 
 
+SPLIT_KEYS = ("joint_bias_rad", "joint_rmse_unbiased_rad", "joint_amplitude_ratio", "latent_floor_rad",
+              "joint_rmse_to_decoded_rad", "torque_saturated", "torque_saturated_worst_joint",
+              "peak_joint_speed_ratio", "reference_peak_joint_speed_ratio")
+
+
 def _error_split(rec: dict, k: int, settle: int) -> dict:
     """Where the joint error comes from, after the first second: a constant per-joint offset (the
     pose held differs) or the motion itself (``unbiased``), how large the motion is against the
@@ -142,10 +147,7 @@ def _error_split(rec: dict, k: int, settle: int) -> dict:
     reference's peak joint speed, over a control step, against ``robot.VELOCITY_LIMIT``)."""
     ok = ~rec["fell"][settle:, k]
     if not ok.any():
-        return dict.fromkeys(("joint_bias_rad", "joint_rmse_unbiased_rad", "joint_amplitude_ratio",
-                              "latent_floor_rad", "joint_rmse_to_decoded_rad", "torque_saturated",
-                              "torque_saturated_worst_joint", "peak_joint_speed_ratio",
-                              "reference_peak_joint_speed_ratio"))
+        return dict.fromkeys(SPLIT_KEYS)
     q, ref = rec["q"][settle:, k][ok], rec["q_ref"][settle:, k][ok]
     err = q - ref
     bias = err.mean(0)
@@ -155,7 +157,7 @@ def _error_split(rec: dict, k: int, settle: int) -> dict:
     floor = float(np.sqrt(((dec - ref) ** 2).mean())) if np.isfinite(dec).all() else None
     to_dec = float(np.sqrt(((q - dec) ** 2).mean())) if floor is not None else None
     sat = rec["saturated"][settle:, k][ok]  # [T, 12]: share of physics steps the motor envelope clipped
-    return {"joint_bias_rad": float(np.sqrt((bias ** 2).mean())),
+    return {"joint_bias_rad": float(np.sqrt((bias ** 2).mean())),  # the keys are SPLIT_KEYS
             "joint_rmse_unbiased_rad": float(np.sqrt(((err - bias) ** 2).mean())), "joint_amplitude_ratio": ratio,
             "latent_floor_rad": floor, "joint_rmse_to_decoded_rad": to_dec,
             "torque_saturated": float(sat.mean()), "torque_saturated_worst_joint": float(sat.mean(0).max()),
