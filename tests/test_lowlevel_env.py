@@ -51,7 +51,8 @@ def _state(n=3, **over) -> RW.StepData:
 
 def test_tracking_terms_peak_at_the_reference_and_fall_off():
     s = _state()
-    for name, w in (("lin_vel_tracking", 2.0), ("ang_vel_tracking", 0.8), ("joint_pos_tracking", 1.4), ("gravity_tracking", 0.8)):
+    for name, w in (("lin_vel_tracking", 2.0), ("ang_vel_tracking", 0.8), ("joint_pos_tracking", 1.4), ("joint_pos_fine", 2.0),
+                    ("gravity_tracking", 0.8)):
         assert np.allclose(RW.TERMS[name](s), 1.0)
     s = _state(lin_vel=np.array([[1.0, 0, 0]] * 3))
     assert RW.lin_vel_tracking(s)[0] == pytest.approx(np.exp(-1.0))
@@ -59,6 +60,10 @@ def test_tracking_terms_peak_at_the_reference_and_fall_off():
     assert RW.joint_pos_tracking(s, 2.0)[0] == pytest.approx(np.exp(-2 * 12 * 0.01))
     s = _state(ang_vel=np.array([[0, 0, 2.0]] * 3))
     assert RW.ang_vel_tracking(s, 0.8)[0] == pytest.approx(np.exp(-0.8 * 4))
+    # the narrow kernel: 0.1 rad on every joint costs it most of the term, the broad one a third
+    s = _state(joint_pos=np.full((3, 12), 0.1))
+    assert RW.joint_pos_fine(s)[0] == pytest.approx(np.exp(-10 * 12 * 0.01))
+    assert RW.joint_pos_fine(s)[0] < 0.5 * RW.joint_pos_tracking(s, 3.0)[0]
 
 
 def test_penalties_count_what_the_table_says():

@@ -50,6 +50,14 @@ def joint_pos_tracking(s: StepData, scale: float = 2.0) -> np.ndarray:
     return np.exp(-scale * np.sum((s.joint_pos - s.ref["joint_pos"]) ** 2, -1))
 
 
+def joint_pos_fine(s: StepData, scale: float = 10.0) -> np.ndarray:
+    """exp(-scale sum_i (q_i - q_ref,i)^2) again, narrower: not in the paper. The broad kernel has to
+    keep a gradient on the pace and canter (0.18-0.3 rad off), so near the reference it is flat: at
+    the walk's 0.10 rad per joint it still pays 70 % of the term. A second, narrow kernel pulls where
+    the broad one no longer does (DeepMimic-style multi-scale tracking)."""
+    return joint_pos_tracking(s, scale)
+
+
 def gravity_tracking(s: StepData, scale: float = 3.0) -> np.ndarray:
     """exp(-scale |g - g_ref|^2)."""
     return np.exp(-scale * np.sum((s.gravity - s.ref["gravity"]) ** 2, -1))
@@ -92,7 +100,7 @@ def contact_forces(s: StepData, threshold: float = 0.0) -> np.ndarray:
 
 
 TERMS: dict[str, Callable[..., np.ndarray]] = {f.__name__: f for f in (
-    lin_vel_tracking, ang_vel_tracking, joint_pos_tracking, gravity_tracking, action_rate, collision,
+    lin_vel_tracking, ang_vel_tracking, joint_pos_tracking, joint_pos_fine, gravity_tracking, action_rate, collision,
     torque_limits, torques, joint_acc, feet_acc, contact_forces)}
 
 
