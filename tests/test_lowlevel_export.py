@@ -31,6 +31,7 @@ def setup(tmp_path_factory):
                         "holdout_fraction": 0.0})
     train_fld(fcfg, clips, root / "fld", progress=False)
     cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=4)
+    cfg["env"]["focus_clips"] = []  # the trained focus names a trot this library lacks (focus: test_lowlevel_env)
     cfg["ppo"]["num_steps_per_env"] = 4
     cfg["ppo"]["save_interval"] = 1
     return root, cfg

@@ -31,6 +31,7 @@ def build(root: pathlib.Path) -> dict[str, pathlib.Path]:
     train_fld(fcfg, clips, root / "fld", progress=False)
     cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=4)
     cfg["ppo"].update(num_steps_per_env=4, save_interval=1)
+    cfg["env"]["focus_clips"] = []  # the trained focus names a trot this library lacks
     torch.manual_seed(0)
     env = make_env(cfg, root / "fld", str(root / "data"))
     runner = OnPolicyRunner(env, runner_config(cfg), log_dir=str(root / "run"), device="cpu")

@@ -48,8 +48,17 @@
 #    without it); kept because the shipped iteration was trained with it. With it, from 13500, the
 #    action noise reset to std 0.05 (`--reset-std 0.05`, run C), to test whether the held offset was
 #    still the noise's: it was not (standing offset 0.062 -> 0.066 rad at 13700, the one shipped).
-#  - focus_clips / focus_fraction (not in the paper) are off here. Run F tried [walk_forward,
-#    trot_forward] at 0.25 from 13700 (README): the walk's RMSE fell (0.103 -> 0.090), the trot's did not.
+#  - joint_pos_fine (not in the paper), scale 10, since iteration 13700 (eleventh session): a second,
+#    narrow joint kernel exp(-10 sum (q - q_ref)^2) beside the broad one. The broad kernel keeps a
+#    gradient on the pace and canter but is flat near the reference (at the walk's 0.10 rad a joint
+#    it still pays 70 % of its term), and there the walk and the trot sat for 1,000 iterations.
+#    Weight 2.0 from 13700 to 14200 (run B), 4.0 since (run D): with the focus below, walk / trot
+#    joint RMSE per frame 0.103 / 0.084 at 13700 -> 0.079 / 0.075 at 14200 -> 0.072 / 0.061 at 14700
+#    (README). The narrow kernel without the focus (run A, to 14200): walk 0.094, trot 0.077, and
+#    the propagated canter fell.
+#  - focus_clips [walk_forward, trot_forward], focus_fraction 0.25 (not in the paper), since 13700:
+#    a quarter of the motions drawn are one of those two clips. Alone (run F, tenth session) it moved
+#    the walk (0.103 -> 0.090) and not the trot; with the narrow kernel both moved.
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
 # Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
@@ -72,8 +81,8 @@ env:
   latent_noise_fab: 0.05       # [dataset std] once per motion, propagated latents
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
   sampling_floor: 0.3          # 30 % uniform, 70 % in proportion to each clip's velocity error: see header
-  focus_clips: []               # clip-name parts drawn for focus_fraction of the motions: see header
-  focus_fraction: 0.0
+  focus_clips: [walk_forward, trot_forward]  # clip-name parts drawn for focus_fraction of the motions: see header
+  focus_fraction: 0.25
   max_heading_error: 0.6       # [rad] early termination on deviation from the reference (DeepMimic): see header
   max_position_error: 1.0      # [m] same, planar position integrated from the reference's velocities
   backend: batch               # batch: mujoco.batch on CPU threads; warp: MuJoCo Warp (envs/warp_backend.py)
@@ -83,6 +92,7 @@ rewards:
   lin_vel_tracking:   {weight: 2.0, sigma: 0.25}       # paper 2 exp(-|v - v_ref|^2): see header
   ang_vel_tracking:   {weight: 0.8, scale: 1.5}        # paper 0.8 exp(-0.8 |w - w_ref|^2): see header
   joint_pos_tracking: {weight: 2.8, scale: 3.0}        # paper 1.4 exp(-2 sum (q - q_ref)^2): see header
+  joint_pos_fine:     {weight: 4.0, scale: 10.0}       # not in the paper: see header
   gravity_tracking:   {weight: 0.8, scale: 3.0}        # 0.8 exp(-3 |g - g_ref|^2)
   action_rate:        {weight: -0.005}                 # -0.005 sum (a_t - a_t-1)^2
   collision:          {weight: -1.0}                   # -sum_{thigh, shank} c_k
