@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 from anymal_prior_training import config as cfgmod
+from tiny_exports import NO_FOCUS
 
 
 def test_two_ranks_train_in_sync(tiny_exports, tmp_path):
@@ -17,8 +18,7 @@ def test_two_ranks_train_in_sync(tiny_exports, tmp_path):
                         "-m", "anymal_prior_training.lowlevel", "train",
                         "--config", str(cfgmod.CONFIG_DIR / "lowlevel_run.yaml"), "--fld", str(tiny_exports["fld"]),
                         "--data", str(tiny_exports["data"]), "--num-envs", "4", "--threads", "1", "--iterations", "2",
-                        "--out", str(out), "--set", "ppo.num_steps_per_env=4", "ppo.save_interval=1",
-                        "env.focus_clips=[]"],  # the tiny library has no trot to focus on
+                        "--out", str(out), "--set", "ppo.num_steps_per_env=4", "ppo.save_interval=1", NO_FOCUS],
                        capture_output=True, text=True, timeout=600, env=env)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     ranks = dict(re.findall(r"rank (\d)/2: seed \d+, actor parameters ([0-9a-f]+)", p.stdout))

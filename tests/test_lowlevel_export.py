@@ -18,6 +18,7 @@ from anymal_prior_training.fld.train import train as train_fld
 from anymal_prior_training.lowlevel import DEFAULT_FLD, MANIFEST_FORMAT, export, load_config, make_env, runner_config
 from anymal_prior_training.motion import clip as C
 from anymal_prior_training.motion import gaits
+from tiny_exports import NO_FOCUS
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +31,7 @@ def setup(tmp_path_factory):
                        {"epochs": 1, "propagation_horizon": 2, "hidden_channels": 8, "window_stride": 16, "num_mini_batches": 1,
                         "holdout_fraction": 0.0})
     train_fld(fcfg, clips, root / "fld", progress=False)
-    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=4)
-    cfg["env"]["focus_clips"] = []  # the trained focus names a trot this library lacks (focus: test_lowlevel_env)
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=4, overrides=[NO_FOCUS])
     cfg["ppo"]["num_steps_per_env"] = 4
     cfg["ppo"]["save_interval"] = 1
     return root, cfg

@@ -13,6 +13,7 @@ import pytest
 pytest.importorskip("mujoco_warp")
 
 from anymal_prior_training.envs.warp_backend import compare_with_batch  # noqa: E402
+from tiny_exports import NO_FOCUS  # noqa: E402
 
 
 def test_flat_trajectories_agree():
@@ -37,8 +38,8 @@ def test_the_environment_runs_on_the_warp_backend(tiny_exports):
     from anymal_prior_training.envs.motion_library import MotionLibrary
     from anymal_prior_training.lowlevel import load_config
 
-    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=3,  # the tiny library has no trot to focus on
-                      overrides=["env.backend=warp", "env.warp_device=cpu", "env.focus_clips=[]"])
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=3,
+                      overrides=["env.backend=warp", "env.warp_device=cpu", NO_FOCUS])
     from anymal_prior_training.lowlevel import make_env
     env = make_env(cfg, tiny_exports["fld"], str(tiny_exports["data"]))
     assert type(env.backend).__name__ == "MujocoWarpBackend"

@@ -17,6 +17,10 @@ from anymal_prior_training.motion import gaits
 from anymal_prior_training.student import export as export_student
 from anymal_prior_policy.observations import student_policy
 
+# The trained config focuses on clips (walk_forward, trot_forward) that the tests' small libraries lack,
+# and a focus matching no clip is refused; every test that trains such a library passes this override.
+NO_FOCUS = "env.focus_clips=[]"
+
 
 def build(root: pathlib.Path) -> dict[str, pathlib.Path]:
     from rsl_rl.runners import OnPolicyRunner
@@ -29,9 +33,8 @@ def build(root: pathlib.Path) -> dict[str, pathlib.Path]:
                        {"epochs": 1, "propagation_horizon": 2, "hidden_channels": 8, "window_stride": 16,
                         "num_mini_batches": 1, "holdout_fraction": 0.0})
     train_fld(fcfg, clips, root / "fld", progress=False)
-    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=4)
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", num_envs=4, overrides=[NO_FOCUS])
     cfg["ppo"].update(num_steps_per_env=4, save_interval=1)
-    cfg["env"]["focus_clips"] = []  # the trained focus names a trot this library lacks
     torch.manual_seed(0)
     env = make_env(cfg, root / "fld", str(root / "data"))
     runner = OnPolicyRunner(env, runner_config(cfg), log_dir=str(root / "run"), device="cpu")

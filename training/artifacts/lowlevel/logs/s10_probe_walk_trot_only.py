@@ -1,4 +1,4 @@
-"""Specialist probe (not committed): the shipped training, sampling only the clips named in SPEC_CLIPS."""
+"""Specialist probe of the tenth session (its checkpoints not committed; `env.focus_clips` does this now): the shipped training, sampling only the clips named in SPEC_CLIPS."""
 import os, sys, numpy as np
 from anymal_prior_training.envs import lowlevel_env as L
 from anymal_prior_training import lowlevel
