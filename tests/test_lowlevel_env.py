@@ -102,6 +102,8 @@ def test_reward_table_applies_weights_and_dt_and_logs_terms():
         RW.RewardTable({"speed": {"weight": 1.0}}, 0.02, 1)
     with pytest.raises(ValueError, match="rewards.torques: expected a mapping with 'weight'"):
         RW.RewardTable({"torques": -1.0}, 0.02, 1)
+    with pytest.raises(ValueError, match=r"rewards.joint_pos_fine: unknown parameter\(s\) \['sigma'\]; known: \['scale'\]"):
+        RW.RewardTable({"joint_pos_fine": {"weight": 1.0, "sigma": 2.0}}, 0.02, 1)
 
 
 def test_paper_weights_are_the_default_config():
@@ -113,6 +115,15 @@ def test_paper_weights_are_the_default_config():
     p = cfg["ppo"]
     assert (p["hidden_dims"], p["num_steps_per_env"], p["entropy_coef"], p["lam"], p["gamma"], p["desired_kl"],
             p["clip_param"], p["schedule"]) == ([512, 256, 128], 48, 0.002, 0.95, 0.99, 0.01, 0.2, "adaptive")
+
+
+def test_set_overrides_a_reward_parameter_only_of_a_term_the_file_has():
+    cfg = load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", overrides=["rewards.joint_pos_fine.weight=6.0"])
+    assert cfg["rewards"]["joint_pos_fine"] == {"weight": 6.0, "scale": 10.0}
+    with pytest.raises(ConfigError, match="rewards.TERM.PARAM=VALUE with TERM one of"):
+        load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", overrides=["rewards.joint_pos_finer.weight=6.0"])
+    with pytest.raises(ConfigError, match="expected env.KEY=VALUE"):
+        load_config(cfgmod.CONFIG_DIR / "lowlevel_run.yaml", overrides=["critic.hidden=3"])
 
 
 def _encode_window(lib: MotionLibrary, fld: FLD, ck: dict, clip: int, frame: int) -> LatentParams:

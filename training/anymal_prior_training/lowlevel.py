@@ -72,8 +72,15 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
     for item in overrides:
         key, sep, value = item.partition("=")
         section, _, name = key.partition(".")
+        if section == "rewards" and sep:  # rewards.TERM.PARAM: only a term the file already has
+            term, _, param = name.partition(".")
+            if term not in raw["rewards"] or not param:
+                raise ConfigError(f"--set {item!r}: expected rewards.TERM.PARAM=VALUE with TERM one of "
+                                  f"{sorted(raw['rewards'])}")
+            raw["rewards"][term][param] = yaml.safe_load(value)
+            continue
         if not sep or section not in ("env", "ppo") or not name:
-            raise ConfigError(f"--set {item!r}: expected env.KEY=VALUE or ppo.KEY=VALUE")
+            raise ConfigError(f"--set {item!r}: expected env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE")
         raw[section][name] = yaml.safe_load(value)
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"), "rewards": raw["rewards"],
             "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}

@@ -7,6 +7,7 @@ in), sums, and keeps per-term episode sums for logging under the term's name.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Callable
 
@@ -114,6 +115,10 @@ class RewardTable:
             if not isinstance(spec, dict) or "weight" not in spec:
                 raise ValueError(f"rewards.{name}: expected a mapping with 'weight' (and the term's parameters)")
             params = {k: float(v) for k, v in spec.items() if k != "weight"}
+            known = set(inspect.signature(TERMS[name]).parameters) - {"s"}
+            if set(params) - known:
+                raise ValueError(f"rewards.{name}: unknown parameter(s) {sorted(set(params) - known)}; "
+                                 f"known: {sorted(known) or 'none'}")
             self.terms.append((name, TERMS[name], float(spec["weight"]), params))
         self.dt = dt
         self.episode_sums = {name: np.zeros(num_envs) for name, *_ in self.terms}
