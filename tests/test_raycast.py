@@ -9,7 +9,7 @@ import pytest
 
 from anymal_prior_policy.sparse_lidar import SparseCone
 from anymal_prior_sim.mjcf import build_model
-from anymal_prior_sim.raycast import TerrainRaycaster, mujoco_cast, terrain_triangles
+from anymal_prior_sim.raycast import TerrainRaycaster, hidden_in_boxes, mujoco_cast, terrain_triangles
 from anymal_prior_sim.sensors import LidarCaster, LidarPattern
 from anymal_prior_sim.simulator import SimConfig, Simulator
 from anymal_prior_sim.terrain import TERRAIN_NAMES, generate
@@ -59,14 +59,45 @@ def test_embree_equals_mj_multiray_on_every_terrain(name):
 def test_scene_holds_only_ray_geometry_and_refuses_what_it_cannot_cast():
     terrain = generate("boxes", 0.5)
     model = build_model(terrain)
-    verts, tris = terrain_triangles(model)
+    verts, tris, owner = terrain_triangles(model)
     assert len(tris) == 2 + 12 * len(terrain.boxes)  # the plane and every box; no robot, no heightfield
+    assert len(np.unique(owner)) == 1 + len(terrain.boxes)
     # the robot's own geometry is never in the scene: a ray from inside the base hits the ground
     caster = TerrainRaycaster(model)
     assert caster.cast(np.array([0.0, 0.0, 0.6]), np.array([0.0, 0.0, -1.0]))[()] == pytest.approx(0.6, abs=1e-5)
     xml_plane = '<mujoco><worldbody><geom type="plane" size="0 0 1"/></worldbody></mujoco>'
     with pytest.raises(ValueError, match="infinite plane"):
         TerrainRaycaster(mujoco.MjModel.from_xml_string(xml_plane))
+
+
+def _boxes_xml(*boxes: str) -> mujoco.MjModel:
+    geoms = "".join(f'<geom type="box" pos="{b.split("|")[0]}" size="{b.split("|")[1]}"/>' for b in boxes)
+    return mujoco.MjModel.from_xml_string(f'<mujoco><worldbody><geom type="plane" size="9 9 1"/>{geoms}</worldbody></mujoco>')
+
+
+def test_walls_inside_a_neighbour_are_dropped_and_no_hit_changes():
+    """Two columns side by side, the right one lower: its left wall lies in the taller one's right
+    wall and goes (2 triangles); the taller wall reaches above the lower column and stays. Two equal,
+    overlapping boxes hide nothing (each would hide the other's faces)."""
+    side = _boxes_xml("0 0 0.3|0.5 0.5 0.3", "1 0 0.1|0.5 0.5 0.1")
+    verts, tris, owner = terrain_triangles(side)
+    hidden = hidden_in_boxes(side, verts, tris, owner)
+    centre = verts[tris[hidden]].mean(axis=1)
+    assert hidden.sum() == 2 and np.allclose(centre[:, 0], 0.5) and (owner[hidden] == 2).all()
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(4000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    for origin in ([0.5, 0.0, 1.0], [2.0, 0.3, 0.15], [-1.0, -0.2, 0.2]):
+        data = mujoco.MjData(side)
+        mujoco.mj_forward(side, data)
+        ref, _ = mujoco_cast(side, data, np.array(origin), d)
+        got = TerrainRaycaster(side, threads=1).cast(np.array(origin), d)
+        assert (ref >= 0).sum() > 1000 and np.array_equal(ref >= 0, got >= 0)
+        np.testing.assert_allclose(got[ref >= 0], ref[ref >= 0], atol=1e-4)
+    same = _boxes_xml("0 0 0.3|0.5 0.5 0.3", "0 0 0.3|0.5 0.5 0.3")
+    assert not hidden_in_boxes(same, *terrain_triangles(same)).any()
+    stairs = build_model(generate("stairs_up", 0.8, seed=3))
+    assert 0 < TerrainRaycaster(stairs).num_triangles < len(terrain_triangles(stairs)[1])
 
 
 def test_lidar_caster_modes_agree_and_follow_set_terrain():
