@@ -56,9 +56,12 @@
 #    joint RMSE per frame 0.103 / 0.084 at 13700 -> 0.079 / 0.075 at 14200 -> 0.072 / 0.061 at 14700
 #    (README). The narrow kernel without the focus (run A, to 14200): walk 0.094, trot 0.077, and
 #    the propagated canter fell.
-#  - focus_clips [walk_forward, trot_forward], focus_fraction 0.25 (not in the paper), since 13700:
-#    a quarter of the motions drawn are one of those two clips. Alone (run F, tenth session) it moved
-#    the walk (0.103 -> 0.090) and not the trot; with the narrow kernel both moved.
+#  - focus_clips [walk_forward, trot_forward] (not in the paper), since 13700: focus_fraction of the
+#    motions drawn are one of those two clips. Alone (run F, tenth session) it moved the walk
+#    (0.103 -> 0.090) and not the trot; with the narrow kernel both moved. focus_fraction 0.25 until
+#    15500; from there (twelfth session) the walk alone at 0.3 to 16200 (run G: walk 0.075 -> 0.056
+#    per frame and back to its reference's speed, the trot 0.059 -> 0.071), then both at 0.4 (run I:
+#    at 16500, the one shipped, walk / trot 0.057 / 0.060; logs/s12_probes.txt).
 # Everything else is the paper's.
 # Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
 # Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
@@ -82,7 +85,7 @@ env:
   switch_interval_s: [3.0, 8.0]  # a new motion (no reset) after U(lo, hi) s; [0, 0] is off
   sampling_floor: 0.3          # 30 % uniform, 70 % in proportion to each clip's velocity error: see header
   focus_clips: [walk_forward, trot_forward]  # clip-name parts drawn for focus_fraction of the motions: see header
-  focus_fraction: 0.25
+  focus_fraction: 0.4
   max_heading_error: 0.6       # [rad] early termination on deviation from the reference (DeepMimic): see header
   max_position_error: 1.0      # [m] same, planar position integrated from the reference's velocities
   backend: batch               # batch: mujoco.batch on CPU threads; warp: MuJoCo Warp (envs/warp_backend.py)
