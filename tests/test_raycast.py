@@ -70,8 +70,9 @@ def test_scene_holds_only_ray_geometry_and_refuses_what_it_cannot_cast():
         TerrainRaycaster(mujoco.MjModel.from_xml_string(xml_plane))
 
 
-def _boxes_xml(*boxes: str) -> mujoco.MjModel:
-    geoms = "".join(f'<geom type="box" pos="{b.split("|")[0]}" size="{b.split("|")[1]}"/>' for b in boxes)
+def _boxes_xml(*boxes: tuple[str, str]) -> mujoco.MjModel:
+    """A ground plane and boxes given as (pos, half-size) strings."""
+    geoms = "".join(f'<geom type="box" pos="{pos}" size="{size}"/>' for pos, size in boxes)
     return mujoco.MjModel.from_xml_string(f'<mujoco><worldbody><geom type="plane" size="9 9 1"/>{geoms}</worldbody></mujoco>')
 
 
@@ -79,7 +80,7 @@ def test_walls_inside_a_neighbour_are_dropped_and_no_hit_changes():
     """Two columns side by side, the right one lower: its left wall lies in the taller one's right
     wall and goes (2 triangles); the taller wall reaches above the lower column and stays. Two equal,
     overlapping boxes hide nothing (each would hide the other's faces)."""
-    side = _boxes_xml("0 0 0.3|0.5 0.5 0.3", "1 0 0.1|0.5 0.5 0.1")
+    side = _boxes_xml(("0 0 0.3", "0.5 0.5 0.3"), ("1 0 0.1", "0.5 0.5 0.1"))
     verts, tris, owner = terrain_triangles(side)
     hidden = hidden_in_boxes(side, verts, tris, owner)
     centre = verts[tris[hidden]].mean(axis=1)
@@ -87,17 +88,18 @@ def test_walls_inside_a_neighbour_are_dropped_and_no_hit_changes():
     rng = np.random.default_rng(0)
     d = rng.normal(size=(4000, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
+    data = mujoco.MjData(side)
+    mujoco.mj_forward(side, data)
+    caster = TerrainRaycaster(side, threads=1)
     for origin in ([0.5, 0.0, 1.0], [2.0, 0.3, 0.15], [-1.0, -0.2, 0.2]):
-        data = mujoco.MjData(side)
-        mujoco.mj_forward(side, data)
         ref, _ = mujoco_cast(side, data, np.array(origin), d)
-        got = TerrainRaycaster(side, threads=1).cast(np.array(origin), d)
+        got = caster.cast(np.array(origin), d)
         assert (ref >= 0).sum() > 1000 and np.array_equal(ref >= 0, got >= 0)
         np.testing.assert_allclose(got[ref >= 0], ref[ref >= 0], atol=1e-4)
-    same = _boxes_xml("0 0 0.3|0.5 0.5 0.3", "0 0 0.3|0.5 0.5 0.3")
+    same = _boxes_xml(("0 0 0.3", "0.5 0.5 0.3"), ("0 0 0.3", "0.5 0.5 0.3"))
     assert not hidden_in_boxes(same, *terrain_triangles(same)).any()
     stairs = build_model(generate("stairs_up", 0.8, seed=3))
-    assert 0 < TerrainRaycaster(stairs).num_triangles < len(terrain_triangles(stairs)[1])
+    assert 0 < TerrainRaycaster(stairs).num_triangles < TerrainRaycaster(stairs, drop_hidden=False).num_triangles
 
 
 def test_lidar_caster_modes_agree_and_follow_set_terrain():

@@ -112,13 +112,14 @@ class TerrainRaycaster:
     returns distances with -1 for a miss or a hit beyond ``max_range``, as ``mj_multiRay`` does.
     """
 
-    def __init__(self, model: mujoco.MjModel, threads: int = 0):
+    def __init__(self, model: mujoco.MjModel, threads: int = 0, drop_hidden: bool = True):
         import open3d as o3d  # heavy import, only where rays are cast
 
         self._o3d = o3d
         self.threads = threads
         verts, tris, owner = terrain_triangles(model)
-        tris = tris[~hidden_in_boxes(model, verts, tris, owner)]
+        if drop_hidden:  # off only to measure what dropping them saves (bench_hidden_triangles.py)
+            tris = tris[~hidden_in_boxes(model, verts, tris, owner)]
         self.num_triangles = len(tris)
         self.scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
         if len(tris):
