@@ -104,6 +104,8 @@ def test_reward_table_applies_weights_and_dt_and_logs_terms():
         RW.RewardTable({"torques": -1.0}, 0.02, 1)
     with pytest.raises(ValueError, match=r"rewards.joint_pos_fine: unknown parameter\(s\) \['sigma'\]; known: \['scale'\]"):
         RW.RewardTable({"joint_pos_fine": {"weight": 1.0, "sigma": 2.0}}, 0.02, 1)
+    with pytest.raises(ValueError, match=r"rewards.joint_pos_fine.scale: expected a number, got 'ten'"):
+        RW.RewardTable({"joint_pos_fine": {"weight": 1.0, "scale": "ten"}}, 0.02, 1)
 
 
 def test_paper_weights_are_the_default_config():

@@ -114,11 +114,14 @@ class RewardTable:
         for name, spec in table.items():
             if not isinstance(spec, dict) or "weight" not in spec:
                 raise ValueError(f"rewards.{name}: expected a mapping with 'weight' (and the term's parameters)")
-            params = {k: float(v) for k, v in spec.items() if k != "weight"}
             known = set(inspect.signature(TERMS[name]).parameters) - {"s"}
-            if set(params) - known:
-                raise ValueError(f"rewards.{name}: unknown parameter(s) {sorted(set(params) - known)}; "
+            if set(spec) - known - {"weight"}:
+                raise ValueError(f"rewards.{name}: unknown parameter(s) {sorted(set(spec) - known - {'weight'})}; "
                                  f"known: {sorted(known) or 'none'}")
+            bad = [k for k, v in spec.items() if isinstance(v, bool) or not isinstance(v, (int, float))]
+            if bad:
+                raise ValueError(f"rewards.{name}.{bad[0]}: expected a number, got {spec[bad[0]]!r}")
+            params = {k: float(v) for k, v in spec.items() if k != "weight"}
             self.terms.append((name, TERMS[name], float(spec["weight"]), params))
         self.dt = dt
         self.episode_sums = {name: np.zeros(num_envs) for name, *_ in self.terms}
