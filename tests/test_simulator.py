@@ -61,7 +61,7 @@ def test_elevation_map_equals_generator_heights():
     spec = sim.config.elevation
     assert h.shape == (100, 100)
     np.testing.assert_allclose(centre, [1.7, -0.4], atol=1e-9)
-    np.testing.assert_allclose(h, sim.terrain.height_at(spec.cell_centres(centre)), atol=1e-6)
+    np.testing.assert_array_equal(h, sim.terrain.height_at(spec.cell_centres(centre)).astype(np.float32))
     assert np.unique(np.round(h, 3)).size > 3  # the map actually covers several steps
 
 

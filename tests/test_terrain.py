@@ -84,6 +84,25 @@ def test_height_queries_match_vertical_rays(name):
         np.testing.assert_allclose(rays, h, atol=2e-5, err_msg=what)
 
 
+def test_height_grid_is_height_at_of_the_same_grid():
+    """The elevation map reads height_grid; it must be height_at exactly, on and off the raster and
+    on both kinds of cell (steps and the slopes' interpolated cells)."""
+    rng = np.random.default_rng(2)
+    for name in ("slope_down", "mixed", "boxes_obstacles"):
+        t = generate(name, 0.8, 3)
+        x0, x1, y0, y1 = t.extent
+        for _ in range(3):
+            xs = np.sort(rng.uniform(x0 - 1, x1 + 1, 37))
+            ys = rng.uniform(y0 - 1, y1 + 1, 23)  # unsorted: the grid need not be monotonic
+            gx, gy = np.meshgrid(xs, ys, indexing="ij")
+            want = t.height_at(np.stack([gx, gy], -1))
+            got = t.height_grid(xs, ys)
+            assert got.shape == (37, 23)
+            np.testing.assert_array_equal(got, want)
+        assert (want != 0).any() and (want == 0).any()  # on the raster and off it
+    assert generate("slope_down", 0.8, 3).smooth.all()  # the interpolated cells were among them
+
+
 @pytest.mark.parametrize("bad, match", [(("hills", 0.5), "unknown terrain"), (("flat", 1.5), r"\[0, 1\]")])
 def test_bad_terrain_requests_are_refused(bad, match):
     with pytest.raises(ValueError, match=match):

@@ -16,6 +16,7 @@ import sys
 import time
 
 import mujoco
+import numpy as np
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.sensors import LidarPattern
@@ -70,7 +71,10 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--terrains", nargs="+", default=list(TERRAIN_NAMES))
     ap.add_argument("--caster", choices=("embree", "mujoco"), default="embree", help="LiDAR ray caster of the core runs")
-    ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per bridge run")
+    ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per bridge run (2-3 s wall)")
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="raw and all-sensors bridge runs per terrain, interleaved; medians are printed (this "
+                         "machine's rates move by 20-40 %% between runs, enough to cross the aim either way)")
     args = ap.parse_args()
     rate = 200.0
     print(f"{'terrain':10s} {'config':22s} {'steps/s':>9s} {'RTF':>7s} {'/raw':>6s}  per simulated second: "
@@ -79,14 +83,21 @@ def main() -> int:
         sim = Simulator(SimConfig(terrain=terrain))
         for _ in range(50):
             sim.step_control()
-        raw = raw_steps_per_s(sim)
-        print(f"{terrain:10s} {'raw mj_step':22s} {raw:9.0f} {raw / rate:7.1f} {1.0:6.2f}")
+        raws, bridges = [], []
+        for _ in range(args.repeats):
+            raws.append(raw_steps_per_s(sim, 10000))
+            bridges.append(bridge_rtf(terrain, args.seconds) * rate)
+        raw = float(np.median(raws))
+        spread = lambda v: f"  (runs {min(v):.0f}-{max(v):.0f})" if len(v) > 1 else ""  # noqa: E731
+        print(f"{terrain:10s} {'raw mj_step':22s} {raw:9.0f} {raw / rate:7.1f} {1.0:6.2f}{spread(raws)}")
         for label, az in (("core, VLP-16 0.2 deg", 0.2), ("core, LiDAR 0.8 deg", 0.8)):
             s = Simulator(SimConfig(terrain=terrain, lidar=LidarPattern(azimuth_resolution_deg=az), lidar_caster=args.caster))
             sps, cost = core_with_sensors(s)
             c = " / ".join(f"{cost[k] * 1e3:.1f}" for k in ("physics", "state", "lidar", "elevation_map"))
             print(f"{terrain:10s} {label:22s} {sps:9.0f} {sps / rate:7.1f} {sps / raw:6.2f}  {c}")
-        for label, extra in (("bridge, all sensors", {}), ("bridge, LiDAR 0.8 deg", {"lidar_azimuth_resolution_deg": 0.8}),
+        b = float(np.median(bridges))
+        print(f"{terrain:10s} {'bridge, all sensors':22s} {b:9.0f} {b / rate:7.1f} {b / raw:6.2f}{spread(bridges)}")
+        for label, extra in (("bridge, LiDAR 0.8 deg", {"lidar_azimuth_resolution_deg": 0.8}),
                              ("bridge, no LiDAR", {"lidar_enabled": False})):
             rtf = bridge_rtf(terrain, args.seconds, **extra)
             print(f"{terrain:10s} {label:22s} {rtf * rate:9.0f} {rtf:7.1f} {rtf * rate / raw:6.2f}")

@@ -115,6 +115,18 @@ class SimBridge(Node):
         self.create_service(ResetRobot, "/sim/reset", self._on_reset)
         self.create_service(SetTerrain, "/sim/set_terrain", self._on_set_terrain)
 
+        # the state messages are built once and refilled every period: constructing them (Odometry's
+        # and Imu's nested messages and covariance arrays) was most of the 0.13 ms a period spent on
+        # state output; publish() serialises at once, so refilling after it is safe
+        self._clock = Clock()
+        self._js = JointState(name=list(R.JOINT_NAMES))
+        self._od = Odometry()
+        self._od.header.frame_id, self._od.child_frame_id = p["odom_frame"], p["base_frame"]
+        self._imu = Imu()
+        self._imu.header.frame_id = p["imu_frame"]
+        self._fc = FootContacts(foot_names=list(R.FOOT_NAMES))
+        self._fc.header.frame_id = p["base_frame"]
+
         self.video = None
         if p["video_path"]:
             from .render import SceneRenderer, VideoWriter
@@ -205,16 +217,17 @@ class SimBridge(Node):
             self.video.add(self.renderer.frame(self.sim.data))
 
     def _publish_state(self) -> None:
-        t = self.sim.time
-        st = stamp(t)
-        self.pub_clock.publish(Clock(clock=st))
+        st = stamp(self.sim.time)
+        self._clock.clock = st
+        self.pub_clock.publish(self._clock)
         q, dq, tau = self.sim.joint_state()
-        js = JointState(name=list(R.JOINT_NAMES), position=q.tolist(), velocity=dq.tolist(), effort=tau.tolist())
+        js = self._js
         js.header.stamp = st
+        js.position, js.velocity, js.effort = array.array("d", q), array.array("d", dq), array.array("d", tau)
         self.pub_joints.publish(js)
         base = self.sim.base_state()
-        od = Odometry()
-        od.header.stamp, od.header.frame_id, od.child_frame_id = st, self.p["odom_frame"], self.p["base_frame"]
+        od = self._od
+        od.header.stamp = st
         pos, qt = od.pose.pose.position, od.pose.pose.orientation
         pos.x, pos.y, pos.z = base.position.tolist()
         qt.w, qt.x, qt.y, qt.z = base.quat_wxyz.tolist()
@@ -223,15 +236,16 @@ class SimBridge(Node):
         tw.angular.x, tw.angular.y, tw.angular.z = base.ang_vel_body.tolist()
         self.pub_odom.publish(od)
         quat, gyro, acc = self.sim.imu()
-        imu = Imu()
-        imu.header.stamp, imu.header.frame_id = st, self.p["imu_frame"]
+        imu = self._imu
+        imu.header.stamp = st
         imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = quat.tolist()
         imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gyro.tolist()
         imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = acc.tolist()
         self.pub_imu.publish(imu)
         contact, force = self.sim.foot_contacts()
-        fc = FootContacts(foot_names=list(R.FOOT_NAMES), in_contact=contact.tolist(), normal_force=force.tolist())
-        fc.header.stamp, fc.header.frame_id = st, self.p["base_frame"]
+        fc = self._fc
+        fc.header.stamp = st
+        fc.in_contact, fc.normal_force = contact.tolist(), array.array("f", force.astype(np.float32))
         self.pub_contacts.publish(fc)
 
     def _publish_map(self) -> None:

@@ -126,6 +126,11 @@ class TerrainRaycaster:
             self.scene.add_triangles(o3d.core.Tensor(verts.astype(np.float32)),
                                      o3d.core.Tensor(tris.astype(np.uint32)))
 
+    def first_hits(self, rays: np.ndarray) -> np.ndarray:
+        """rays [K, 6] float32 C-contiguous (origin, unit direction) -> distance [K] float32, inf for a
+        miss. The allocation-free form for a caller that fills one ray buffer per scan (the LiDAR)."""
+        return self.scene.cast_rays(self._o3d.core.Tensor.from_numpy(rays), nthreads=self.threads)["t_hit"].numpy()
+
     def cast(self, origins: np.ndarray, directions: np.ndarray, max_range: float = np.inf) -> np.ndarray:
         """origins [..., 3] (broadcast against) unit directions [..., 3] -> distance [...] (float64, -1: none)."""
         origins, directions = np.asarray(origins), np.asarray(directions)

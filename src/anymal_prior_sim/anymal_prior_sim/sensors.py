@@ -76,6 +76,11 @@ class LidarCaster:
         self._threads = max(1, threads)
         self._embree = TerrainRaycaster(model, threads) if caster == "embree" else None
         self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 and caster == "mujoco" else None
+        # Embree's path works in float32 on one ray buffer kept across scans: the float64 gathers,
+        # the per-scan [N, 6] allocation and the float64 round trip of the distances were 0.5-0.8 ms
+        # of a 1.3 ms scan on flat (profiled in the bridge), more than the cast itself
+        self._dirs32 = np.ascontiguousarray(pattern.directions, dtype=np.float32)
+        self._rays = np.empty((pattern.num_rays, 6), dtype=np.float32)
 
     def _cast_mujoco(self, data: mujoco.MjData, directions: np.ndarray) -> np.ndarray:
         origin = data.site_xpos[self.site_id]
@@ -87,20 +92,37 @@ class LidarCaster:
 
     def scan(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
         """Returns (points in the sensor frame [K, 3] float32, ring index [K]) of the rays that hit."""
+        if self._embree is not None:
+            return self._scan_embree(data)
         rot = data.site_xmat[self.site_id].reshape(3, 3)
         world = rot @ self._dirs_t  # [3, N]
         origin = data.site_xpos[self.site_id]
         # above the highest terrain point no upward ray can hit: exact, and half the rays
         idx = np.flatnonzero(world[2] < 0.0) if origin[2] > self.terrain_top else self._all
-        directions = world[:, idx].T
-        if self._embree is not None:
-            dist = self._embree.cast(origin, directions, self.pattern.max_range)
-        else:
-            dist = self._cast_mujoco(data, directions)
+        dist = self._cast_mujoco(data, world[:, idx].T)
         ok = np.flatnonzero(dist >= self.pattern.min_range)  # misses and hits beyond max_range are -1
         hit = idx[ok]
         pts = (self._dirs_t[:, hit] * dist[ok]).T.astype(np.float32)
         return pts, self.pattern.rings[hit]
+
+    def _scan_embree(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        # np.take, not fancy indexing, for every row gather (6x cheaper on [N, 3] float32 here), and
+        # the origin written through a 12-byte view of the ray buffer (3x cheaper than a broadcast)
+        rot = data.site_xmat[self.site_id].reshape(3, 3)
+        origin = data.site_xpos[self.site_id].astype(np.float32)
+        dirs, rings = self._dirs32, self.pattern.rings
+        if origin[2] > self.terrain_top:  # the same exact cull of upward rays as above
+            idx = np.flatnonzero(dirs @ rot[2].astype(np.float32) < 0.0)
+            dirs, rings = np.take(dirs, idx, axis=0), np.take(rings, idx)
+        rays = self._rays[: len(dirs)]
+        rays.view(_XYZ)[:, 0] = origin.view(_XYZ)[0]
+        np.matmul(dirs, rot.T.astype(np.float32), out=rays[:, 3:])
+        dist = self._embree.first_hits(rays)
+        ok = np.flatnonzero((dist >= self.pattern.min_range) & (dist <= self.pattern.max_range))  # inf: a miss
+        return np.take(dirs, ok, axis=0) * np.take(dist, ok)[:, None], np.take(rings, ok)
+
+
+_XYZ = np.dtype((np.void, 12))  # three float32 as one item
 
 
 @dataclass(frozen=True)
@@ -114,11 +136,14 @@ class ElevationMapSpec:
     def cells(self) -> int:
         return int(round(self.size / self.resolution))
 
+    def cell_axes(self, centre_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World x of the cell centres along ix [n], and y along iy [n]."""
+        off = (np.arange(self.cells) - self.cells / 2 + 0.5) * self.resolution
+        return centre_xy[0] + off, centre_xy[1] + off
+
     def cell_centres(self, centre_xy: np.ndarray) -> np.ndarray:
         """World xy of every cell centre [n, n, 2], index (ix, iy)."""
-        n = self.cells
-        off = (np.arange(n) - n / 2 + 0.5) * self.resolution
-        gx, gy = np.meshgrid(centre_xy[0] + off, centre_xy[1] + off, indexing="ij")
+        gx, gy = np.meshgrid(*self.cell_axes(centre_xy), indexing="ij")
         return np.stack([gx, gy], -1)
 
 
@@ -149,7 +174,7 @@ class GridMap:
 def elevation_map(terrain: Terrain, spec: ElevationMapSpec, centre_xy: np.ndarray,
                   noise_std: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
     """Ground-truth heights around ``centre_xy`` [n, n] (float32), plus optional Gaussian noise."""
-    h = terrain.height_at(spec.cell_centres(centre_xy))
+    h = terrain.height_grid(*spec.cell_axes(centre_xy))
     if noise_std > 0.0:
         h = h + (rng or np.random.default_rng()).normal(0.0, noise_std, size=h.shape)
     return h.astype(np.float32)

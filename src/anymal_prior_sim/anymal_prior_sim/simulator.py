@@ -44,6 +44,15 @@ class BaseState:
 RESET_MARGIN_M = 5.0  # resets may land on the ground plane around the terrain, not kilometres away
 
 
+def _index(ids) -> slice | np.ndarray:
+    """MuJoCo addresses of the joints in JOINT_NAMES order: a slice where they are consecutive (a
+    view, not the copy a fancy index makes, in every physics step's reads), else the index array."""
+    ids = np.fromiter(ids, dtype=np.int64)
+    if len(ids) and np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+        return slice(int(ids[0]), int(ids[0]) + len(ids))
+    return ids
+
+
 class Simulator:
     """One MuJoCo world. ``step_control`` advances one policy period (``timing.decimation`` physics steps)."""
 
@@ -60,9 +69,9 @@ class Simulator:
         self.model = build_model(terrain, self.config.timing, self.config.actuation)
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self._qadr = np.array([m.joint(j).qposadr[0] for j in R.JOINT_NAMES])
-        self._vadr = np.array([m.joint(j).dofadr[0] for j in R.JOINT_NAMES])
-        self._act = np.array([m.actuator(j).id for j in R.JOINT_NAMES])
+        self._qadr = _index(m.joint(j).qposadr[0] for j in R.JOINT_NAMES)
+        self._vadr = _index(m.joint(j).dofadr[0] for j in R.JOINT_NAMES)
+        self._act = _index(m.actuator(j).id for j in R.JOINT_NAMES)
         self._base = m.body("base").id
         self._foot_touch = np.array([m.sensor(f"{leg}_FOOT_touch").adr[0] for leg in R.LEG_NAMES])
         self._rot9 = np.zeros(9)

@@ -106,17 +106,29 @@ class Terrain:
         xy = np.asarray(xy, dtype=np.float64)
         if xy.ndim == 1:
             return self.height_at(xy[None])[0]
-        u = (xy[..., 0] - self.origin[0]) / self.resolution
-        v = (xy[..., 1] - self.origin[1]) / self.resolution
+        return self._height_uv((xy[..., 0] - self.origin[0]) / self.resolution,
+                               (xy[..., 1] - self.origin[1]) / self.resolution)
+
+    def height_grid(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """``height_at`` of the grid ``meshgrid(xs, ys, indexing="ij")`` -> [len(xs), len(ys)], the
+        same values: a separable grid needs its indices and bounds tests once per row and column,
+        which makes the bridge's elevation map several times cheaper than through ``height_at``."""
+        u = (np.asarray(xs, dtype=np.float64) - self.origin[0]) / self.resolution
+        v = (np.asarray(ys, dtype=np.float64) - self.origin[1]) / self.resolution
+        return self._height_uv(u[:, None], v[None, :])
+
+    def _height_uv(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Heights at raster coordinates u, v (cell units from the origin; broadcast together)."""
         nx, ny = self.shape
         i, j = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
-        inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+        inside = ((i >= 0) & (i < nx)) & ((j >= 0) & (j < ny))
         i, j = np.clip(i, 0, nx - 1), np.clip(j, 0, ny - 1)
         h = self.cells[i, j]
         sm = self.smooth[i, j] & inside
         if np.any(sm):
-            fu, fv = (u - i)[sm], (v - j)[sm]
-            ii, jj = i[sm], j[sm]
+            full = lambda a: np.broadcast_to(a, sm.shape)[sm]  # noqa: E731 - the smooth cells' values
+            fu, fv = full(u - i), full(v - j)
+            ii, jj = full(i), full(j)
             h00, h10 = self.verts[ii, jj], self.verts[ii + 1, jj]
             h01, h11 = self.verts[ii, jj + 1], self.verts[ii + 1, jj + 1]
             lower = fu >= fv  # MuJoCo's split along the (i, j)-(i+1, j+1) diagonal
