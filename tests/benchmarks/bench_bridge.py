@@ -83,20 +83,24 @@ def main() -> int:
         sim = Simulator(SimConfig(terrain=terrain))
         for _ in range(50):
             sim.step_control()
-        raws, bridges = [], []
+        # raw before every bridge run and after the last: each run is divided by the mean of the two
+        # raw rates around it, so that the machine's drift between runs cancels in the ratio
+        raws, bridges = [raw_steps_per_s(sim, 10000)], []
         for _ in range(args.repeats):
-            raws.append(raw_steps_per_s(sim, 10000))
             bridges.append(bridge_rtf(terrain, args.seconds) * rate)
+            raws.append(raw_steps_per_s(sim, 10000))
+        ratios = [b / (0.5 * (r0 + r1)) for b, r0, r1 in zip(bridges, raws[:-1], raws[1:])]
         raw = float(np.median(raws))
-        spread = lambda v: f"  (runs {min(v):.0f}-{max(v):.0f})" if len(v) > 1 else ""  # noqa: E731
-        print(f"{terrain:10s} {'raw mj_step':22s} {raw:9.0f} {raw / rate:7.1f} {1.0:6.2f}{spread(raws)}")
+        spread = lambda v, f: f"  (runs {f(min(v))}-{f(max(v))})" if len(v) > 1 else ""  # noqa: E731
+        print(f"{terrain:10s} {'raw mj_step':22s} {raw:9.0f} {raw / rate:7.1f} {1.0:6.2f}{spread(raws, '{:.0f}'.format)}")
         for label, az in (("core, VLP-16 0.2 deg", 0.2), ("core, LiDAR 0.8 deg", 0.8)):
             s = Simulator(SimConfig(terrain=terrain, lidar=LidarPattern(azimuth_resolution_deg=az), lidar_caster=args.caster))
             sps, cost = core_with_sensors(s)
             c = " / ".join(f"{cost[k] * 1e3:.1f}" for k in ("physics", "state", "lidar", "elevation_map"))
             print(f"{terrain:10s} {label:22s} {sps:9.0f} {sps / rate:7.1f} {sps / raw:6.2f}  {c}")
         b = float(np.median(bridges))
-        print(f"{terrain:10s} {'bridge, all sensors':22s} {b:9.0f} {b / rate:7.1f} {b / raw:6.2f}{spread(bridges)}")
+        print(f"{terrain:10s} {'bridge, all sensors':22s} {b:9.0f} {b / rate:7.1f} {np.median(ratios):6.2f}"
+              f"{spread(ratios, '{:.2f}'.format)}  /raw: the median of each run over the raw rates around it")
         for label, extra in (("bridge, LiDAR 0.8 deg", {"lidar_azimuth_resolution_deg": 0.8}),
                              ("bridge, no LiDAR", {"lidar_enabled": False})):
             rtf = bridge_rtf(terrain, args.seconds, **extra)
