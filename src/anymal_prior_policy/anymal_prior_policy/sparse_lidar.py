@@ -77,20 +77,55 @@ class SparseCone:
         return out.reshape(n, self.size).astype(np.float32)
 
     def reduce_centre_ranges(self, t: np.ndarray) -> np.ndarray:
-        """Distances [N, size] along the bin centres (``directions``; < 0 or NaN: no return) -> ranges
-        [N, size] (float32): ``reduce_batch`` of the points ``directions * t`` without its binning.
+        """Distances [N, size] along the bin centres (``directions``; < 0, inf or NaN: no return) ->
+        ranges [N, size] (float32): ``reduce_batch`` of the points ``directions * t`` without its binning.
 
         A bin's centre lies in that bin, so each such point is its own bin's only point and the
         binning (arctan2, arcsin, ``minimum.at``: ~5 ms for 512 robots) only keeps the range gate and
-        the clip. ``tests/test_raycast.py`` checks this equals ``reduce_batch`` of the same points."""
-        r = np.asarray(t, dtype=np.float64)  # |directions * t| = t: the centres are unit vectors
-        return np.where(r >= self.min_range, np.minimum(r, self.max_range), self.max_range).astype(np.float32)
+        the clip. ``tests/test_raycast.py`` checks this equals ``reduce_batch`` of the same points.
+        Float32 input (Embree's) is gated in float32 against the bounds' float32 neighbours, which
+        decides every value as the float64 comparison would, without a float64 copy of the batch."""
+        t = np.asarray(t)
+        far = np.float32(self.max_range)
+        if t.dtype != np.float32:
+            r = t.astype(np.float64)  # |directions * t| = t: the centres are unit vectors
+            return np.where(r >= self.min_range, np.minimum(r, self.max_range), self.max_range).astype(np.float32)
+        lo, hi = self._float32_gate
+        return np.where((t >= lo) & (t <= hi), t, far)
+
+    @cached_property
+    def _float32_gate(self) -> tuple[np.float32, np.float32]:
+        """(smallest float32 >= min_range, largest float32 <= max_range): for a float32 t, t >= lo is
+        t >= min_range and t <= hi is t <= max_range, exactly; in between t is kept, outside it reads
+        max_range (below min_range: no return; above max_range: the clip)."""
+        lo, hi = np.float32(self.min_range), np.float32(self.max_range)
+        if lo < self.min_range:
+            lo = np.nextafter(lo, np.float32(np.inf))
+        if hi > self.max_range:
+            hi = np.nextafter(hi, np.float32(-np.inf))
+        return lo, hi
 
     def cast_batch(self, caster, origins: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         """Training's sparse cone for N robots in one call: one ray per bin centre from each LiDAR
         origin [N, 3] (world) with base orientation [N, 3, 3], cast on ``caster``
         (``anymal_prior_sim.raycast.TerrainRaycaster``) -> ranges [N, size]: the node's ``reduce`` of
-        those hits, computed as ``reduce_centre_ranges``."""
-        world = self.directions @ np.swapaxes(rotations, -1, -2)               # [N, size, 3] (einsum: 4x slower)
-        t = caster.cast(np.asarray(origins)[:, None, :], world, self.max_range)  # [N, size], -1: none
-        return self.reduce_centre_ranges(t)
+        those hits, computed as ``reduce_centre_ranges``.
+
+        The rays are built in float32 straight into the one buffer Embree reads (origins through a
+        12-byte view, directions by a batched matmul into its last three columns), and the distances
+        stay float32 (inf: a miss): the float64 rotation, the broadcast copies and the float64 round
+        trip cost ~2 ms of a ~5 ms call for 512 robots (bench_raycast.py)."""
+        origins = np.ascontiguousarray(origins, dtype=np.float32).reshape(-1, 3)
+        rots = np.asarray(rotations, dtype=np.float32).reshape(-1, 3, 3)
+        n = len(origins)
+        rays = np.empty((n, self.size, 6), dtype=np.float32)
+        rays.view(_XYZ)[:, :, 0] = origins.view(_XYZ)  # [N, 1] items broadcast along the cone
+        np.matmul(self._directions32, np.swapaxes(rots, -1, -2), out=rays[:, :, 3:])  # [size, 3] @ [N, 3, 3]
+        return self.reduce_centre_ranges(caster.first_hits(rays.reshape(-1, 6)).reshape(n, self.size))
+
+    @cached_property
+    def _directions32(self) -> np.ndarray:
+        return np.ascontiguousarray(self.directions, dtype=np.float32)
+
+
+_XYZ = np.dtype((np.void, 12))  # three float32 as one item
