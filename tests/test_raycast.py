@@ -155,6 +155,21 @@ def test_centre_ranges_are_reduce_batch_of_the_centre_points():
     assert got[0, 3] == np.float32(0.5001) and got[0, 2] == cone.max_range
 
 
+@pytest.mark.parametrize("lo, hi", [(0.3, 10.0), (0.1, 7.7), (0.0, 10.1)])
+def test_float32_ranges_gate_as_the_float64_rule(lo, hi):
+    """cast_batch hands Embree's float32 distances (inf: a miss) to reduce_centre_ranges: its float32
+    gate must decide every value as the float64 one does, the bounds' float32 neighbours included."""
+    cone = SparseCone(min_range=lo, max_range=hi)
+    rng = np.random.default_rng(4)
+    t = rng.uniform(-1.0, hi + 2.0, (9, cone.size)).astype(np.float32)
+    edges = [np.float32(lo), np.float32(hi)]
+    edges += [np.nextafter(e, np.float32(d)) for e in list(edges) for d in (-np.inf, np.inf)]
+    t[0, : len(edges) + 2] = edges + [np.inf, np.nan]
+    got = cone.reduce_centre_ranges(t)
+    np.testing.assert_array_equal(got, cone.reduce_centre_ranges(t.astype(np.float64)))
+    assert got.dtype == np.float32 and (got < hi).any() and (got == np.float32(hi)).any()
+
+
 def test_reduce_batch_handles_empty_and_nan_rows():
     cone = SparseCone()
     pts = np.full((2, 5, 3), np.nan)
