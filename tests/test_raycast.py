@@ -155,7 +155,7 @@ def test_centre_ranges_are_reduce_batch_of_the_centre_points():
     assert got[0, 3] == np.float32(0.5001) and got[0, 2] == cone.max_range
 
 
-@pytest.mark.parametrize("lo, hi", [(0.3, 10.0), (0.1, 7.7), (0.0, 10.1)])
+@pytest.mark.parametrize("lo, hi", [(0.3, 10.0), (0.7, 7.7), (0.0, 10.1)])  # float32 of 0.7 and 7.7 lies below, of 10.1 above
 def test_float32_ranges_gate_as_the_float64_rule(lo, hi):
     """cast_batch hands Embree's float32 distances (inf: a miss) to reduce_centre_ranges: its float32
     gate must decide every value as the float64 one does, the bounds' float32 neighbours included."""
