@@ -99,9 +99,9 @@ class SparseCone:
         t >= min_range and t <= hi is t <= max_range, exactly; in between t is kept, outside it reads
         max_range (below min_range: no return; above max_range: the clip)."""
         lo, hi = np.float32(self.min_range), np.float32(self.max_range)
-        if lo < self.min_range:
+        if float(lo) < self.min_range:  # compared in float64 (a float32 against a Python float is float32)
             lo = np.nextafter(lo, np.float32(np.inf))
-        if hi > self.max_range:
+        if float(hi) > self.max_range:
             hi = np.nextafter(hi, np.float32(-np.inf))
         return lo, hi
 
