@@ -13,6 +13,8 @@ from typing import Callable
 
 import numpy as np
 
+from anymal_prior_sim.robot import DEFAULT_Q
+
 
 @dataclass
 class StepData:
@@ -34,6 +36,20 @@ class StepData:
     ref: dict                  # reference: joint_pos, lin_vel, ang_vel, gravity (same frames)
     effort_limit: float
     torque_demand: np.ndarray | None = None  # [N, 12] |PD torque| before the motor's limits
+    task: "TaskData | None" = None             # the high-level's goal task (None in the low-level)
+
+
+@dataclass
+class TaskData:
+    """What the high-level's task terms read, for N environments. The paper's symbols: d is the
+    displacement from the base to the goal, T the interval between position commands, T_r the last
+    stretch of it in which reaching is rewarded."""
+
+    goal: np.ndarray           # [N, 2] d, the goal relative to the base, yaw-aligned base frame [m]
+    time_left: np.ndarray      # [N] T - t: seconds until this goal's interval ends
+    velocity_command: np.ndarray  # [N] v_cmd [m/s]
+    residual: np.ndarray       # [N, 12] joint residual a_res
+    terminated: np.ndarray     # [N] bool: the episode ended by failure (not a time-out)
 
 
 def lin_vel_tracking(s: StepData, sigma: float = 1.0) -> np.ndarray:
@@ -100,9 +116,64 @@ def contact_forces(s: StepData, threshold: float = 0.0) -> np.ndarray:
     return np.sum(np.clip(s.foot_force - threshold, 0.0, None) ** 2, -1)
 
 
+# --- the high-level's task terms (the paper's "Reward Equations for High-Level Policy") ----------
+# Its action rate, sum (a_res,t - a_res,t-1 + a_t - a_t-1)^2, is ``action_rate`` of the joint action
+# a + a_res the high-level environment passes as ``action``; the other shared terms are as above.
+
+def _task(s: StepData, term: str) -> TaskData:
+    if s.task is None:
+        raise ValueError(f"rewards.{term}: a task term, it needs the goal task's TaskData (the high-level "
+                         "environment's); this environment has none")
+    return s.task
+
+
+def position_tracking(s: StepData, reach_time: float = 1.0, radius: float = 2.0) -> np.ndarray:
+    """r_reach = (1 / T_r)(1 - |d| / 2) in the last T_r = ``reach_time`` seconds of the goal's
+    interval while |d| < 2 (``radius``), else 0. Summed over those T_r seconds (x dt) it is at most 1."""
+    t = _task(s, "position_tracking")
+    dist = np.linalg.norm(t.goal, axis=-1)
+    return np.where((t.time_left < reach_time) & (dist < radius), (1.0 - dist / radius) / reach_time, 0.0)
+
+
+def heading_velocity(s: StepData, min_distance: float = 0.15) -> np.ndarray:
+    """r_vel = min(v_cmd, <v, d / |d|>) while |d| > 0.15, else 0. The paper writes <v, d>; with d
+    the unit direction (our reading) the term is a speed toward the goal, capped by v_cmd, and does
+    not grow with the distance."""
+    t = _task(s, "heading_velocity")
+    dist = np.linalg.norm(t.goal, axis=-1)
+    toward = np.sum(s.lin_vel[:, :2] * t.goal, -1) / np.maximum(dist, 1e-9)
+    return np.where(dist > min_distance, np.minimum(t.velocity_command, toward), 0.0)
+
+
+def joint_residual(s: StepData) -> np.ndarray:
+    """sum_i a_res,i^2."""
+    return np.sum(_task(s, "joint_residual").residual ** 2, -1)
+
+
+def stand_still(s: StepData, lin: float = 2.5, ang: float = 1.0, radius: float = 0.15) -> np.ndarray:
+    """lin |v|^2 + ang |w|^2 once at the goal (|d| < ``radius``; the paper gives no condition: moving
+    toward a goal cannot be penalised by it, so, as in the navigation work r_reach comes from, it
+    applies where the heading reward stops)."""
+    at_goal = np.linalg.norm(_task(s, "stand_still").goal, axis=-1) < radius
+    return np.where(at_goal, lin * np.sum(s.lin_vel**2, -1) + ang * np.sum(s.ang_vel**2, -1), 0.0)
+
+
+def stand_pose(s: StepData, joint: float = 0.2, tilt: float = 5.0, radius: float = 0.15) -> np.ndarray:
+    """joint sum_i (q_i - q*_i)^2 + tilt (g_x^2 + g_y^2) once at the goal (as ``stand_still``)."""
+    at_goal = np.linalg.norm(_task(s, "stand_pose").goal, axis=-1) < radius
+    pose = joint * np.sum((s.joint_pos - DEFAULT_Q) ** 2, -1) + tilt * np.sum(s.gravity[:, :2] ** 2, -1)
+    return np.where(at_goal, pose, 0.0)
+
+
+def termination(s: StepData) -> np.ndarray:
+    """1 in the step an episode ends by failure (a time-out is no failure)."""
+    return _task(s, "termination").terminated.astype(np.float64)
+
+
 TERMS: dict[str, Callable[..., np.ndarray]] = {f.__name__: f for f in (
     lin_vel_tracking, ang_vel_tracking, joint_pos_tracking, joint_pos_fine, gravity_tracking, action_rate, collision,
-    torque_limits, torques, joint_acc, feet_acc, contact_forces)}
+    torque_limits, torques, joint_acc, feet_acc, contact_forces,
+    position_tracking, heading_velocity, joint_residual, stand_still, stand_pose, termination)}
 
 
 class RewardTable:
