@@ -109,9 +109,10 @@ class LidarCaster:
         # np.take, not fancy indexing, for every row gather (6x cheaper on [N, 3] float32 here), and
         # the origin written through a 12-byte view of the ray buffer (3x cheaper than a broadcast)
         rot = data.site_xmat[self.site_id].reshape(3, 3)
+        above = data.site_xpos[self.site_id][2] > self.terrain_top  # decided in float64, as above
         origin = data.site_xpos[self.site_id].astype(np.float32)
         dirs, rings = self._dirs32, self.pattern.rings
-        if origin[2] > self.terrain_top:  # the same exact cull of upward rays as above
+        if above:  # the same exact cull of upward rays as above
             idx = np.flatnonzero(dirs @ rot[2].astype(np.float32) < 0.0)
             dirs, rings = np.take(dirs, idx, axis=0), np.take(rings, idx)
         rays = self._rays[: len(dirs)]

@@ -112,7 +112,7 @@ class Terrain:
     def height_grid(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
         """``height_at`` of the grid ``meshgrid(xs, ys, indexing="ij")`` -> [len(xs), len(ys)], the
         same values: a separable grid needs its indices and bounds tests once per row and column,
-        which makes the bridge's elevation map several times cheaper than through ``height_at``."""
+        which halves the cost of the bridge's elevation map against ``height_at`` of the [n, n, 2] grid."""
         u = (np.asarray(xs, dtype=np.float64) - self.origin[0]) / self.resolution
         v = (np.asarray(ys, dtype=np.float64) - self.origin[1]) / self.resolution
         return self._height_uv(u[:, None], v[None, :])
