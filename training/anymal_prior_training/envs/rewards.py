@@ -151,9 +151,8 @@ def joint_residual(s: StepData) -> np.ndarray:
 
 
 def stand_still(s: StepData, lin: float = 2.5, ang: float = 1.0, radius: float = 0.15) -> np.ndarray:
-    """lin |v|^2 + ang |w|^2 once at the goal (|d| < ``radius``; the paper gives no condition: moving
-    toward a goal cannot be penalised by it, so, as in the navigation work r_reach comes from, it
-    applies where the heading reward stops)."""
+    """lin |v|^2 + ang |w|^2 once at the goal (|d| < ``radius``). The paper gives no condition; a
+    penalty on all motion would fight the task, so (our reading) it applies where r_vel stops."""
     at_goal = np.linalg.norm(_task(s, "stand_still").goal, axis=-1) < radius
     return np.where(at_goal, lin * np.sum(s.lin_vel**2, -1) + ang * np.sum(s.ang_vel**2, -1), 0.0)
 
