@@ -11,7 +11,7 @@ test: bootstrap
 	@bash scripts/run_tests.sh
 
 bench: bootstrap
-	@bash -c 'source scripts/env.sh && python tests/benchmarks/bench_bridge.py && \
+	@bash -c 'source scripts/env.sh && python tests/benchmarks/bench_bridge.py && python tests/benchmarks/bench_bridge_period.py && \
 	  python tests/benchmarks/bench_raycast.py && python tests/benchmarks/bench_perception.py && \
 	  python tests/benchmarks/bench_policy.py && python tests/benchmarks/bench_lowlevel_env.py'
 
