@@ -70,7 +70,7 @@ def test_task_terms_refuse_an_environment_without_a_task():
 
 
 def test_the_configured_tables_are_the_papers():
-    cfg = yaml.safe_load((cfgmod.CONFIG_DIR / "highlevel_rewards.yaml").read_text())
+    cfg = yaml.safe_load((cfgmod.CONFIG_DIR / "highlevel.yaml").read_text())
     main = {k: v["weight"] for k, v in cfg["rewards"].items()}
     assert main == {"position_tracking": 15.0, "heading_velocity": 5.0, "joint_residual": -0.1, "action_rate": -0.005,
                     "collision": -1.0, "stand_still": -1.0, "stand_pose": -1.0, "torque_limits": -0.2,

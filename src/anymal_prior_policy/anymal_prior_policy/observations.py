@@ -91,3 +91,16 @@ def student_policy(scan_points: int = 208, cone_bins: int = 288) -> Layout:
         Term("foot_scan", scan_points, 1.0, "terrain heights around each foot relative to the foot [m], clipped to +-1"),
         Term("sparse_lidar", cone_bins, 0.1, "sparse LiDAR cone ranges [m] (empty bin = max range)"),
     ))
+
+
+def teacher_policy(scan_points: int = 208, cone_bins: int = 288, latent_channels: int = 4) -> Layout:
+    """The high-level teacher (PPO, simulation only): the student's terms without noise, plus the
+    latent the prior is running on and the paper's privileged states (contacts, friction, the push)."""
+    return Layout(student_policy(scan_points, cone_bins).terms + (
+        Term("latent", 5 * latent_channels, 1.0, "the latent fed to the prior last step (as the prior sees it)"),
+        Term("foot_force", 4, 0.01, "foot contact normal forces [N]"),
+        Term("leg_contact", 8, 1.0, "thigh then shank contact per leg (1: touching)"),
+        Term("friction", 1, 1.0, "foot friction coefficient"),
+        Term("payload", 1, 0.1, "added base mass [kg]"),
+        Term("push", 2, 1.0, "planar velocity of the last push [m/s]"),
+    ))

@@ -1,0 +1,126 @@
+"""The high-level teacher's environment: the frozen prior is the shipped one, a zero latent action
+walks the nominal motion, observations follow the layout, goals and terminations as documented."""
+
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from anymal_prior_policy.latent import LatentParams, propagate
+from anymal_prior_policy.manifest import ManifestError
+from anymal_prior_policy.observations import student_policy, teacher_policy
+from anymal_prior_policy.policy_core import Odom, goal_in_base as goal_in_base_one
+from anymal_prior_policy.runtime import Proprio
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.params import ConfigError
+from anymal_prior_training import config as cfgmod
+from anymal_prior_training.checkpoints import load_checkpoint
+from anymal_prior_training.envs.frozen_prior import FrozenPrior
+from anymal_prior_training.envs.highlevel_env import HighLevelEnv, goal_in_base
+from anymal_prior_training.highlevel import REPO, load_config
+
+PRIOR = REPO / "training" / "artifacts" / "lowlevel"
+
+
+@pytest.fixture(scope="module")
+def prior():
+    return FrozenPrior(PRIOR)
+
+
+def _cfg(**env):
+    cfg = load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", num_envs=4)
+    cfg["env"].update({"terrain": "flat", "push_interval_s": 0.0, "payload_range": [0.0, 0.0], **env})
+    return cfg
+
+
+def test_the_frozen_prior_is_the_deploy_paths_prior(prior):
+    rng = np.random.default_rng(0)
+    lat = prior.start_latent("synthetic_walk_forward_vx+0.58_vy+0.00_wz+0.00")
+    for _ in range(3):
+        p = Proprio(rng.normal(0, 0.3, 3), rng.normal(0, 0.3, 3), np.array([0.0, 0.0, -1.0]),
+                    R.DEFAULT_Q + rng.normal(0, 0.1, 12), rng.normal(0, 1.0, 12))
+        last = rng.normal(0, 0.3, 12)
+        want = prior.runtime.act(p, LatentParams(lat.phase[0], lat.frequency[0], lat.amplitude[0], lat.offset[0]), last)
+        got = prior.act({"base_lin_vel": p.lin_vel[None], "base_ang_vel": p.ang_vel[None], "projected_gravity": p.gravity[None],
+                         "joint_pos": (p.joint_pos - R.DEFAULT_Q)[None], "joint_vel": p.joint_vel[None],
+                         "last_action": last[None]}, lat)
+        np.testing.assert_allclose(got[0], want, atol=1e-4)
+
+
+def test_a_checkpoint_that_is_not_the_exports_is_refused(tmp_path):
+    shutil.copytree(PRIOR, tmp_path / PRIOR.name, ignore=shutil.ignore_patterns("eval", "logs", "*.png"))
+    fld = PRIOR.parent / "fld_steer_h101"  # the manifest names its FLD beside the export
+    shutil.copytree(fld, tmp_path / fld.name)
+    ck = load_checkpoint(tmp_path / PRIOR.name / "checkpoint.pt")
+    FrozenPrior(tmp_path / PRIOR.name)  # the copy loads as it is
+    ck["actor_state_dict"]["mlp.6.bias"] += 0.01
+    torch.save(ck, tmp_path / PRIOR.name / "checkpoint.pt")
+    with pytest.raises(ManifestError, match="not the checkpoint this export was made from"):
+        FrozenPrior(tmp_path / PRIOR.name)
+
+
+def test_a_zero_latent_action_walks_the_nominal_motion(prior):
+    env = HighLevelEnv(_cfg(), prior, seed=1)
+    start = env.state["qpos"][:, :2].copy()
+    yaw = R.yaw_from_quat_wxyz(env.state["qpos"][:, 3:7])
+    nominal = env.nominal
+    for _ in range(150):
+        _, reward, done, extras = env.step(torch.zeros(4, 28))
+        nominal_before, nominal = nominal, propagate(nominal, env.dt)
+        np.testing.assert_allclose(extras["latent_command"].numpy(), nominal_before.command(), atol=1e-6)
+        assert np.isfinite(reward.numpy()).all()
+    assert not done.any()
+    moved = env.state["qpos"][:, :2] - start
+    forward = moved[:, 0] * np.cos(yaw) + moved[:, 1] * np.sin(yaw)
+    assert (forward > 0.8).all(), forward  # 3 s of the 0.58 m/s walk, in each robot's heading
+
+
+def test_observations_follow_the_teacher_layout(prior):
+    env = HighLevelEnv(_cfg(), prior, seed=2)
+    obs = env.get_observations()["policy"].numpy()
+    layout = teacher_policy(208, 288, prior.channels)
+    assert obs.shape == (4, layout.size) and np.isfinite(obs).all()
+    student = student_policy(208, 288)
+    assert [t.name for t in layout.terms[: len(student.terms)]] == [t.name for t in student.terms]
+    q = env.state["qpos"]
+    goal = obs[:, layout.slices()["goal"]] / 0.2
+    np.testing.assert_allclose(goal, goal_in_base(env.goal, q[:, :2], R.yaw_from_quat_wxyz(q[:, 3:7])), atol=1e-5)
+    for i in range(4):  # the deploy path's goal, one robot at a time
+        odom = Odom(0.0, q[i, :3], q[i, 3:7], np.zeros(3), np.zeros(3))
+        np.testing.assert_allclose(goal[i], goal_in_base_one(env.goal[i], odom), atol=1e-5)
+    sparse = obs[:, layout.slices()["sparse_lidar"]] / 0.1
+    assert (sparse < 10.0 - 1e-3).any() and (sparse <= 10.0 + 1e-4).all()  # the flat ground in the lower bins
+
+
+def test_a_fall_ends_the_episode_with_the_termination_penalty(prior):
+    env = HighLevelEnv(_cfg(), prior, seed=3)
+    qpos, qvel = env.backend.qpos.copy(), np.zeros_like(env.backend.qvel)
+    qpos[0, 3:7] = [0.0, 1.0, 0.0, 0.0]  # upside down
+    env.backend.set_state(np.array([0]), qpos[:1], qvel[:1])
+    env.state = env.backend.read()
+    _, reward, done, extras = env.step(torch.zeros(4, 28))
+    assert done[0] and not done[1:].any() and not extras["time_outs"][0]
+    assert reward[0] < reward[1:].min() - 200.0 * env.dt * 0.9
+    assert env.episode_length_buf[0] == 0 and env.state["qpos"][0, 6] < 0.5  # reset, upright again
+
+
+def test_goals_come_every_interval(prior):
+    env = HighLevelEnv(_cfg(goal_interval_s=0.2), prior, seed=4)
+    first = env.goal.copy()
+    for _ in range(9):
+        env.step(torch.zeros(4, 28))
+    np.testing.assert_array_equal(env.goal, first)
+    env.step(torch.zeros(4, 28))
+    assert (np.linalg.norm(env.goal - first, axis=1) > 0).all()
+    d = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
+    assert (d <= 5.0 + 1e-6).all()
+
+
+def test_bad_configs_name_the_key(prior):
+    with pytest.raises(ConfigError, match="env.nominal_motion"):
+        HighLevelEnv(_cfg(nominal_motion="moonwalk"), prior)
+    with pytest.raises(ConfigError, match="expected env.KEY=VALUE or ppo.KEY=VALUE"):
+        load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["rewards.torques.weight=1"])
+    with pytest.raises(ConfigError, match="goal_distance"):
+        load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["env.goal_distance=[1.0]"])

@@ -1,0 +1,101 @@
+"""Train the high-level teacher on the frozen prior (PPO from rsl-rl-lib): the paper's task training.
+
+  python -m anymal_prior_training.highlevel train --out runs/highlevel/a [--iterations 500] [--resume CKPT]
+  python -m anymal_prior_training.highlevel train --out runs/highlevel/m --minimal-rewards
+
+The prior is the export ``env.prior`` names (its manifest is checked and its torch weights are
+compared with its ONNX graph before anything runs). TensorBoard logs and checkpoints go to --out,
+every ``ppo.save_interval`` iterations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+import torch
+import yaml
+
+from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
+
+from . import config as cfgmod
+from .envs.frozen_prior import FrozenPrior
+from .envs.highlevel_env import HighLevelEnv
+from .lowlevel import PPO_SCHEMA, resume, runner_config
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+
+ENV_SCHEMA = {
+    "num_envs": Spec(int, 1, 65536), "nthread": Spec(int, 0, 256), "terrain": Spec(str),
+    "difficulty": Spec(float, 0.0, 1.0), "seed": Spec(int, 0, 2**31 - 1), "prior": Spec(str),
+    "nominal_motion": Spec(str), "latent_phase_scale": Spec(float, 0.0, 1.0), "residual_scale": Spec(float, 0.0, 10.0),
+    "clip_actions": Spec(float, 0.0, 1e6), "episode_length_s": Spec(float, 0.1, 3600.0),
+    "goal_interval_s": Spec(float, 0.1, 3600.0), "goal_distance": Spec(list, 0.0, 100.0, item=float, min_len=2),
+    "velocity_command": Spec(list, 0.0, 5.0, item=float, min_len=2),
+    "friction_range": Spec(list, 0.0, 10.0, item=float, min_len=2), "payload_range": Spec(list, -50.0, 50.0, item=float, min_len=2),
+    "push_interval_s": Spec(float, 0.0, 3600.0), "push_max_vel": Spec(float, 0.0, 10.0),
+    "min_base_height": Spec(float, 0.0, 2.0), "max_tilt": Spec(float, 0.0, 1.0),
+}
+
+
+def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides: list[str] = (),
+                minimal_rewards: bool = False) -> dict:
+    path = pathlib.Path(path)
+    raw = read_yaml_mapping(path)
+    if set(raw) != {"env", "rewards", "rewards_minimal", "ppo"}:
+        raise ConfigError(f"{path}: expected exactly the sections env, rewards, rewards_minimal, ppo")
+    if num_envs is not None:
+        raw["env"]["num_envs"] = num_envs
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        section, _, name = key.partition(".")
+        if not sep or section not in ("env", "ppo") or not name:
+            raise ConfigError(f"--set {item!r}: expected env.KEY=VALUE or ppo.KEY=VALUE")
+        raw[section][name] = yaml.safe_load(value)
+    return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"),
+            "rewards": raw["rewards_minimal" if minimal_rewards else "rewards"],
+            "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
+
+
+def make_env(cfg: dict, seed: int = 0, threads: int = 1) -> HighLevelEnv:
+    prior = pathlib.Path(cfg["env"]["prior"])
+    return HighLevelEnv(cfg, FrozenPrior(prior if prior.is_absolute() else REPO / prior, threads), seed=seed)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train")
+    t.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "highlevel.yaml"))
+    t.add_argument("--out", required=True)
+    t.add_argument("--iterations", type=int, default=500)
+    t.add_argument("--num-envs", type=int, default=None)
+    t.add_argument("--resume", default=None, help="checkpoint to continue from")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--threads", type=int, default=None, help="torch and physics threads (default: the config's nthread)")
+    t.add_argument("--minimal-rewards", action="store_true", help="the paper's minimal table (its extended experiment)")
+    t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="override env. or ppo. values")
+    args = ap.parse_args(argv)
+    cfg = load_config(args.config, args.num_envs, args.set, args.minimal_rewards)
+    torch.manual_seed(args.seed)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+        cfg["env"]["nthread"] = args.threads
+    env = make_env(cfg, args.seed)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(cfg, indent=1))
+    from rsl_rl.runners import OnPolicyRunner
+
+    runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=str(out), device="cpu")
+    if args.resume:
+        resume(runner, args.resume)
+        print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}")
+    runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

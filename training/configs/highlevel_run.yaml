@@ -1,0 +1,68 @@
+# The high-level run we train: configs/highlevel.yaml (the paper's tables) with the two
+# regularisation terms rescaled exactly as configs/lowlevel_run.yaml rescales them for the prior
+# (the paper keeps the low-level's regularisation for the high-level; as written, in our units, they
+# swamp the task: measured on this environment with zero actions, 64 robots, 60 steps: contact_forces
+# -691 per second and joint_acc -7.1 per second against heading_velocity +0.97):
+#  - contact_forces: only force above 350 N, weight -1e-5 (paper -0.005 sum F^2);
+#  - joint_acc: -2.5e-7 (paper -7e-5; legged_gym's ANYmal value).
+# Everything else is highlevel.yaml's.
+env:
+  num_envs: 64                 # the paper: 4096 on a GPU; rough terrain physics is 5-7x dearer here
+  nthread: 2
+  terrain: curriculum          # the course the robots share (anymal_prior_sim.terrain)
+  difficulty: 0.5
+  seed: 0
+  prior: training/artifacts/lowlevel   # the frozen low-level export (manifest, ONNX, weights-only checkpoint)
+  nominal_motion: walk_forward # the latent a zero latent action runs (a part of a motion name of the prior)
+  latent_phase_scale: 0.05     # [cycles] per unit of the latent action's phase entries
+  residual_scale: 0.2          # [prior action units] per unit of the residual action
+  clip_actions: 100.0
+  episode_length_s: 20.0
+  goal_interval_s: 10.0        # T: a new goal this often (two per episode)
+  goal_distance: [1.0, 5.0]    # [m] from the robot, a random direction, kept on the course
+  velocity_command: [0.5, 1.0] # [m/s] v_cmd
+  friction_range: [0.5, 1.25]
+  payload_range: [-1.0, 5.0]
+  push_interval_s: 15.0
+  push_max_vel: 1.0
+  min_base_height: 0.25        # [m] above the terrain under the base
+  max_tilt: 0.7
+
+# "Reward Equations for High-Level Policy" (main experiments):
+rewards:
+  position_tracking: {weight: 15.0, reach_time: 1.0, radius: 2.0}  # 15 r_reach; T_r is not given in the paper (1 s: ours)
+  heading_velocity:  {weight: 5.0, min_distance: 0.15}             # 5 r_vel
+  joint_residual:    {weight: -0.1}                                # -0.1 sum a_res^2
+  action_rate:       {weight: -0.005}                              # -0.005 sum (a_res,t - a_res,t-1 + a_t - a_t-1)^2, on a + a_res
+  collision:         {weight: -1.0}                                # -sum_{thigh, shank} c_k
+  stand_still:       {weight: -1.0, lin: 2.5, ang: 1.0, radius: 0.15}  # -2.5 |v|^2 - |w|^2 (at the goal: ours)
+  stand_pose:        {weight: -1.0, joint: 0.2, tilt: 5.0, radius: 0.15}  # -0.2 sum (q - q*)^2 - 5 (g_x^2 + g_y^2) (at the goal: ours)
+  torque_limits:     {weight: -0.2, soft_ratio: 1.0}               # -0.2 sum max(|tau| - tau_lim, 0)
+  termination:       {weight: -200.0}                              # -200
+  torques:           {weight: -2.0e-5}                             # -2e-5 sum tau^2
+  joint_acc:         {weight: -2.5e-7}                             # paper -7e-5: see header
+  feet_acc:          {weight: -1.0e-4}                             # -1e-4 sum |v_f,t - v_f,t-1|^2
+  contact_forces:    {weight: -1.0e-5, threshold: 350.0}           # paper -0.005 sum F^2: see header
+
+# "Reward Equations for High-Level Policy in Extended Experiments" (the minimal table):
+rewards_minimal:
+  position_tracking: {weight: 15.0, reach_time: 1.0, radius: 2.0}
+  heading_velocity:  {weight: 5.0, min_distance: 0.15}
+  joint_residual:    {weight: -0.5}
+  collision:         {weight: -1.0}
+  termination:       {weight: -200.0}
+
+ppo:
+  hidden_dims: [512, 256, 128]
+  num_steps_per_env: 48
+  entropy_coef: 0.002
+  learning_rate: 1.0e-3
+  schedule: adaptive
+  lam: 0.95
+  gamma: 0.99
+  desired_kl: 0.01
+  clip_param: 0.2
+  num_learning_epochs: 5
+  num_mini_batches: 4
+  init_noise_std: 0.5          # not in the paper: the latent action's noise is in dataset std and 0.05 cycles
+  save_interval: 25
