@@ -16,7 +16,6 @@ import pathlib
 import sys
 
 import torch
-import yaml
 
 from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
 
@@ -49,11 +48,7 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
     if num_envs is not None:
         raw["env"]["num_envs"] = num_envs
     for item in overrides:
-        key, sep, value = item.partition("=")
-        section, _, name = key.partition(".")
-        if not sep or section not in ("env", "ppo") or not name:
-            raise ConfigError(f"--set {item!r}: expected env.KEY=VALUE or ppo.KEY=VALUE")
-        raw[section][name] = yaml.safe_load(value)
+        cfgmod.set_override(raw, item, "env.KEY=VALUE or ppo.KEY=VALUE")
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"),
             "rewards": raw["rewards_minimal" if minimal_rewards else "rewards"],
             "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}

@@ -79,9 +79,7 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
                                   f"{sorted(raw['rewards'])}")
             raw["rewards"][term][param] = yaml.safe_load(value)
             continue
-        if not sep or section not in ("env", "ppo") or not name:
-            raise ConfigError(f"--set {item!r}: expected env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE")
-        raw[section][name] = yaml.safe_load(value)
+        cfgmod.set_override(raw, item, "env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE")
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"), "rewards": raw["rewards"],
             "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
 

@@ -100,6 +100,30 @@ class MujocoBatchBackend(RobotIndices):
         self._mass[ids, self.base_body] = R.BASE_MASS + mass
 
 
+def base_frame(state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The base's rotation [N, 3, 3], velocities in the base frame and projected gravity, from a
+    ``read()`` (what both environments' observations and rewards are written in)."""
+    rot = R.quat_wxyz_to_matrix(state["qpos"][:, 3:7])
+    return {"rot": rot, "lin_vel": np.einsum("nji,nj->ni", rot, state["qvel"][:, :3]), "ang_vel": state["qvel"][:, 3:6],
+            "gravity": -rot[:, 2, :]}  # R^T (0, 0, -1)
+
+
+def push(backend: PhysicsBackend, rng: np.random.Generator, steps: np.ndarray, every: int,
+         max_vel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every ``every`` steps of its episode a robot's base gets a random planar velocity kick up to
+    ``max_vel``; -> (robots pushed now, their kicks [k, 2])."""
+    if every <= 0 or max_vel <= 0:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+    ids = np.flatnonzero((steps % every == 0) & (steps > 0))
+    kick = np.zeros((0, 2))
+    if len(ids):
+        kick = rng.uniform(-max_vel, max_vel, (len(ids), 2))
+        qpos, qvel = backend.qpos[ids].copy(), backend.qvel[ids].copy()
+        qvel[:, :2] += kick
+        backend.set_state(ids, qpos, qvel)
+    return ids, kick
+
+
 def raw_steps_per_s(model: mujoco.MjModel, num_envs: int, nthread: int, steps: int = 200) -> float:
     """Physics alone on the same worlds (for the benchmark): steps of all envs per second, the robots
     held by the actuator model's standing torques refreshed once per 4 steps (torque motors: zero

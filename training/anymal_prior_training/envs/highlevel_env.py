@@ -34,7 +34,7 @@ from anymal_prior_sim.params import ConfigError
 from anymal_prior_sim.raycast import TerrainRaycaster
 from anymal_prior_sim.terrain import generate
 
-from .backend import MujocoBatchBackend, PhysicsBackend
+from .backend import MujocoBatchBackend, PhysicsBackend, base_frame, push
 from .frozen_prior import FrozenPrior
 from .rewards import RewardTable, StepData, TaskData
 
@@ -85,7 +85,7 @@ class HighLevelEnv(VecEnv):
         self.goal = np.zeros((n, 2))
         self.goal_start = np.zeros(n, dtype=np.int64)     # step at which the current goal was given
         self.velocity_command = np.zeros(n)
-        self.friction, self.payload, self.push = np.ones(n), np.zeros(n), np.zeros((n, 2))
+        self.friction, self.payload, self.last_push = np.ones(n), np.zeros(n), np.zeros((n, 2))
         self.state = self.backend.read()
         self.last_joint_vel = np.zeros((n, 12))
         self.last_foot_pos = self.state["foot_pos"].copy()
@@ -156,9 +156,7 @@ class HighLevelEnv(VecEnv):
 
     # --- internals ---------------------------------------------------------------------------
     def _base(self, s: dict) -> dict:
-        rot = R.quat_wxyz_to_matrix(s["qpos"][:, 3:7])
-        return {"rot": rot, "lin_vel": np.einsum("nji,nj->ni", rot, s["qvel"][:, :3]), "ang_vel": s["qvel"][:, 3:6],
-                "gravity": -rot[:, 2, :]}
+        return base_frame(s)
 
     def reset_envs(self, ids: np.ndarray) -> None:
         """A random tile, standing in the default pose with a random heading; a new goal."""
@@ -182,7 +180,7 @@ class HighLevelEnv(VecEnv):
         self.backend.set_payload(ids, self.payload[ids])
         self.state = {key: v.copy() for key, v in self.backend.read().items()}
         self.action[ids] = self.last_action[ids] = self.low_action[ids] = self.residual[ids] = 0.0
-        self.push[ids] = 0.0
+        self.last_push[ids] = 0.0
         self.last_joint_vel[ids] = self.state["joint_vel"][ids]
         self.last_foot_pos[ids] = self.state["foot_pos"][ids]
         self.last_foot_vel[ids] = 0.0
@@ -208,16 +206,9 @@ class HighLevelEnv(VecEnv):
 
     def _push(self) -> None:
         e = self.cfg["env"]
-        every = int(round(e["push_interval_s"] / self.dt))
-        if every <= 0 or e["push_max_vel"] <= 0:
-            return
-        steps = self.episode_length_buf.numpy()
-        ids = np.flatnonzero((steps % every == 0) & (steps > 0))
-        if len(ids):
-            qpos, qvel = self.backend.qpos[ids].copy(), self.backend.qvel[ids].copy()
-            self.push[ids] = self.rng.uniform(-e["push_max_vel"], e["push_max_vel"], (len(ids), 2))
-            qvel[:, :2] += self.push[ids]
-            self.backend.set_state(ids, qpos, qvel)
+        ids, kick = push(self.backend, self.rng, self.episode_length_buf.numpy(),
+                         int(round(e["push_interval_s"] / self.dt)), e["push_max_vel"])
+        self.last_push[ids] = kick
 
     def exteroception(self) -> tuple[np.ndarray, np.ndarray]:
         """(foot scans [N, 4 P] clipped to +-1, sparse LiDAR ranges [N, bins]) from the terrain itself
@@ -242,6 +233,6 @@ class HighLevelEnv(VecEnv):
             "goal": goal_b, "velocity_command": self.velocity_command[:, None], "foot_scan": scan, "sparse_lidar": sparse,
             "latent": latent, "foot_force": s["foot_force"],
             "leg_contact": np.concatenate([s["thigh_contact"], s["shank_contact"]], -1).astype(np.float64),
-            "friction": self.friction[:, None], "payload": self.payload[:, None], "push": self.push})
+            "friction": self.friction[:, None], "payload": self.payload[:, None], "push": self.last_push})
         t = torch.from_numpy(obs)
         return TensorDict({"policy": t, "critic": t}, batch_size=[self.num_envs])

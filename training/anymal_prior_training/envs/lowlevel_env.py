@@ -29,7 +29,7 @@ from anymal_prior_sim.terrain import generate
 
 from anymal_prior_policy.latent import COMMAND_FIELDS, LatentParams, propagate
 from ..motion.clip import quat_mul
-from .backend import MujocoBatchBackend, PhysicsBackend
+from .backend import MujocoBatchBackend, PhysicsBackend, base_frame, push
 from .motion_library import MotionLibrary
 from anymal_prior_policy.observations import lowlevel_critic, lowlevel_policy
 from .rewards import RewardTable, StepData
@@ -145,9 +145,7 @@ class LowLevelEnv(VecEnv):
 
     # --- internals ---------------------------------------------------------------------------
     def _base(self, s: dict) -> dict:
-        rot = R.quat_wxyz_to_matrix(s["qpos"][:, 3:7])
-        return {"rot": rot, "lin_vel": np.einsum("nji,nj->ni", rot, s["qvel"][:, :3]), "ang_vel": s["qvel"][:, 3:6],
-                "gravity": -rot[:, 2, :]}  # R^T (0, 0, -1)
+        return base_frame(s)
 
     def _deviated(self, s: dict, ref: dict) -> np.ndarray:
         """Early termination, as in DeepMimic: the robot's heading or planar position has left the
@@ -287,14 +285,8 @@ class LowLevelEnv(VecEnv):
 
     def _push(self) -> None:
         e = self.cfg["env"]
-        every = int(round(e["push_interval_s"] / self.dt))
-        if every <= 0 or e["push_max_vel"] <= 0:
-            return
-        ids = np.flatnonzero((self.episode_length_buf.numpy() % every == 0) & (self.episode_length_buf.numpy() > 0))
-        if len(ids):
-            qpos, qvel = self.backend.qpos[ids].copy(), self.backend.qvel[ids].copy()
-            qvel[:, :2] += self.rng.uniform(-e["push_max_vel"], e["push_max_vel"], (len(ids), 2))
-            self.backend.set_state(ids, qpos, qvel)
+        push(self.backend, self.rng, self.episode_length_buf.numpy(), int(round(e["push_interval_s"] / self.dt)),
+             e["push_max_vel"])
 
     def _observations(self) -> TensorDict:
         s = self.state
