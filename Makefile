@@ -13,7 +13,7 @@ test: bootstrap
 bench: bootstrap
 	@bash -c 'source scripts/env.sh && python tests/benchmarks/bench_bridge.py && python tests/benchmarks/bench_bridge_period.py && \
 	  python tests/benchmarks/bench_raycast.py && python tests/benchmarks/bench_perception.py && \
-	  python tests/benchmarks/bench_policy.py && python tests/benchmarks/bench_lowlevel_env.py'
+	  python tests/benchmarks/bench_policy.py && python tests/benchmarks/bench_lowlevel_env.py && python tests/benchmarks/bench_highlevel_env.py'
 
 clean:
 	rm -rf build install log outputs

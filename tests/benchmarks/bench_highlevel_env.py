@@ -1,0 +1,53 @@
+"""Benchmark: the high-level teacher's environment step, and how much of it is physics.
+
+Run: source scripts/env.sh && python tests/benchmarks/bench_highlevel_env.py [--num-envs 64] [--threads 1] [--steps 96]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import torch
+
+from anymal_prior_training import config as cfgmod
+from anymal_prior_training.highlevel import load_config, make_env
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--num-envs", type=int, default=64)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--steps", type=int, default=96)
+    ap.add_argument("--terrain", default=None, help="default: the config's")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    cfg = load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", args.num_envs, [f"env.nthread={args.threads}"])
+    if args.terrain:
+        cfg["env"]["terrain"] = args.terrain
+    env = make_env(cfg)
+    cost = {"physics": 0.0, "exteroception": 0.0}
+    for name, obj, attr in (("physics", env.backend, "step"), ("exteroception", env, "exteroception")):
+        fn = getattr(obj, attr)
+
+        def timed(*a, _fn=fn, _name=name, **k):
+            t = time.perf_counter()
+            out = _fn(*a, **k)
+            cost[_name] += time.perf_counter() - t
+            return out
+        setattr(obj, attr, timed)
+    env.step(torch.zeros(args.num_envs, env.num_actions))
+    cost = dict.fromkeys(cost, 0.0)
+    t0 = time.perf_counter()
+    for _ in range(args.steps):
+        env.step(0.5 * torch.randn(args.num_envs, env.num_actions))
+    wall = (time.perf_counter() - t0) / args.steps
+    print(f"{args.num_envs} robots on '{cfg['env']['terrain']}', {args.threads} thread(s): {wall * 1e3:.1f} ms a step "
+          f"({args.num_envs / wall:.0f} robot steps/s); physics {cost['physics'] / args.steps / wall:.0%}, "
+          f"foot scans + sparse cone {cost['exteroception'] / args.steps / wall:.0%}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
