@@ -124,3 +124,24 @@ def test_bad_configs_name_the_key(prior):
         load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["rewards.torques.weight=1"])
     with pytest.raises(ConfigError, match="goal_distance"):
         load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["env.goal_distance=[1.0]"])
+
+
+def test_goal_reaching_evaluation_counts_successes_and_falls(prior, tmp_path):
+    """eval_highlevel on a checkpoint whose actor outputs zeros (the nominal walk, straight ahead)."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    from anymal_prior_training.eval_highlevel import evaluate
+    from anymal_prior_training.lowlevel import runner_config
+
+    cfg = _cfg()
+    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    with torch.no_grad():
+        for name, p in runner.alg.actor.named_parameters():
+            if name.startswith("mlp.6"):
+                p.zero_()
+    runner.save(str(tmp_path / "zero.pt"))
+    config = cfgmod.CONFIG_DIR / "highlevel_run.yaml"
+    near = evaluate(tmp_path / "zero.pt", config, "flat", trials=4, distance=0.3, seconds=1.0, radius=1.0)
+    assert (near["success"], near["falls"]) == (4, 0)  # 0.3 m away, then 1 s of the 0.58 m/s walk: < 0.9 m
+    far = evaluate(tmp_path / "zero.pt", config, "flat", trials=4, distance=4.0, seconds=1.0, radius=0.5)
+    assert far["success"] == 0 and far["final_distance_m"]["mean"] > 3.0

@@ -30,6 +30,7 @@ ENV_SCHEMA = {
     "num_envs": Spec(int, 1, 65536), "nthread": Spec(int, 0, 256), "terrain": Spec(str),
     "difficulty": Spec(float, 0.0, 1.0), "seed": Spec(int, 0, 2**31 - 1), "prior": Spec(str),
     "nominal_motion": Spec(str), "latent_phase_scale": Spec(float, 0.0, 1.0), "residual_scale": Spec(float, 0.0, 10.0),
+    "spawn_jitter": Spec(float, 0.0, 0.5),
     "clip_actions": Spec(float, 0.0, 1e6), "episode_length_s": Spec(float, 0.1, 3600.0),
     "goal_interval_s": Spec(float, 0.1, 3600.0), "goal_distance": Spec(list, 0.0, 100.0, item=float, min_len=2),
     "velocity_command": Spec(list, 0.0, 5.0, item=float, min_len=2),

@@ -159,11 +159,13 @@ class HighLevelEnv(VecEnv):
         return base_frame(s)
 
     def reset_envs(self, ids: np.ndarray) -> None:
-        """A random tile, standing in the default pose with a random heading; a new goal."""
+        """A random tile (within ``spawn_jitter`` x its size of its centre), standing in the default pose
+        with a random heading; a new goal."""
         e = self.cfg["env"]
         k = len(ids)
         tiles = [self.terrain.tiles[i] for i in self.rng.integers(0, len(self.terrain.tiles), k)]
-        xy = np.array([t.center for t in tiles]) + self.rng.uniform(-0.25, 0.25, (k, 2)) * np.array([[t.size] for t in tiles])
+        jitter = e["spawn_jitter"]
+        xy = np.array([t.center for t in tiles]) + self.rng.uniform(-jitter, jitter, (k, 2)) * np.array([[t.size] for t in tiles])
         yaw = self.rng.uniform(-np.pi, np.pi, k)
         qpos = np.zeros((k, self.backend.model.nq))
         feet = R.foot_positions_base(R.DEFAULT_Q)[:, :2]
