@@ -1,7 +1,7 @@
 # The high-level run we train: configs/highlevel.yaml (the paper's tables) with the two
 # regularisation terms rescaled exactly as configs/lowlevel_run.yaml rescales them for the prior
 # (the paper keeps the low-level's regularisation for the high-level; as written, in our units, they
-# swamp the task: measured on this environment with zero actions, 64 robots, 60 steps: contact_forces
+# swamp the task: measured on this environment with zero actions (a probe: 8 robots, 60 steps): contact_forces
 # -691 per second and joint_acc -7.1 per second against heading_velocity +0.97):
 #  - contact_forces: only force above 350 N, weight -1e-5 (paper -0.005 sum F^2);
 #  - joint_acc: -2.5e-7 (paper -7e-5; legged_gym's ANYmal value).
