@@ -30,6 +30,7 @@ from anymal_prior_policy.onnx_policy import OnnxPolicy  # noqa: E402
 from anymal_prior_sim import robot as R  # noqa: E402
 
 from . import config as cfgmod  # noqa: E402
+from .envs.backend import base_frame  # noqa: E402
 from .lowlevel import load_config, make_env, make_library, runtime_expectations  # noqa: E402
 
 TRANSITION = ("turn", "forward", "stand")  # motion kinds, commanded in turn without a reset
@@ -67,7 +68,7 @@ def run(env, policy, steps: int, switch: dict[int, np.ndarray] | None = None) ->
         obs, _, done, extras = env.step(act)
         fell = done.numpy() & ~extras["time_outs"].numpy()
         alive &= ~fell
-        base = env._base(env.state)
+        base = base_frame(env.state)
         rec["q"].append(env.state["joint_pos"])
         rec["q_ref"].append(env.lib.reference(env.clip, env.frame)["joint_pos"])
         dec = env.lib.decoded_joint_pos(env.latent_params())

@@ -111,7 +111,7 @@ class HighLevelEnv(VecEnv):
         a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -e["clip_actions"], e["clip_actions"])
         latent = self.latent_from_action(a[:, :LATENT_SIZE])
         self.command = latent.command()
-        s0, base0 = self.state, self._base(self.state)
+        s0, base0 = self.state, base_frame(self.state)
         self.low_action = self.prior.act({
             "base_lin_vel": base0["lin_vel"], "base_ang_vel": base0["ang_vel"], "projected_gravity": base0["gravity"],
             "joint_pos": s0["joint_pos"] - R.DEFAULT_Q, "joint_vel": s0["joint_vel"], "last_action": self.action}, latent)
@@ -121,7 +121,7 @@ class HighLevelEnv(VecEnv):
         self.nominal = propagate(self.nominal, self.dt)
         self.state = s = self.backend.read()
         self.episode_length_buf += 1
-        base = self._base(s)
+        base = base_frame(s)
         foot_vel = (s["foot_pos"] - self.last_foot_pos) / self.dt
         steps = self.episode_length_buf.numpy()
         tilted = -base["gravity"][:, 2] < np.sqrt(1.0 - e["max_tilt"] ** 2)
@@ -155,9 +155,6 @@ class HighLevelEnv(VecEnv):
         return self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done), extras
 
     # --- internals ---------------------------------------------------------------------------
-    def _base(self, s: dict) -> dict:
-        return base_frame(s)
-
     def reset_envs(self, ids: np.ndarray) -> None:
         """A random tile (within ``spawn_jitter`` x its size of its centre), standing in the default pose
         with a random heading; a new goal."""
@@ -225,7 +222,7 @@ class HighLevelEnv(VecEnv):
 
     def _observations(self) -> TensorDict:
         s = self.state
-        base = self._base(s)
+        base = base_frame(s)
         scan, sparse = self.exteroception()
         goal_b = goal_in_base(self.goal, s["qpos"][:, :2], R.yaw_from_quat_wxyz(s["qpos"][:, 3:7]))
         latent = LatentParams.from_command(self.command, self.prior.channels).observation(self.prior.fab_mean, self.prior.fab_std)

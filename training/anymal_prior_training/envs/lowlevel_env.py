@@ -111,7 +111,7 @@ class LowLevelEnv(VecEnv):
         self.state = s = self.backend.read()
         self._advance_reference()
         self.episode_length_buf += 1
-        base = self._base(s)
+        base = base_frame(s)
         foot_vel = (s["foot_pos"] - self.last_foot_pos) / self.dt
         ref = self.lib.reference(self.clip, self.frame)
         data = StepData(base["lin_vel"], base["ang_vel"], base["gravity"], s["joint_pos"],
@@ -144,9 +144,6 @@ class LowLevelEnv(VecEnv):
         return self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done), extras
 
     # --- internals ---------------------------------------------------------------------------
-    def _base(self, s: dict) -> dict:
-        return base_frame(s)
-
     def _deviated(self, s: dict, ref: dict) -> np.ndarray:
         """Early termination, as in DeepMimic: the robot's heading or planar position has left the
         reference's (integrated from its velocities since the motion started) by more than the limit.
@@ -290,7 +287,7 @@ class LowLevelEnv(VecEnv):
 
     def _observations(self) -> TensorDict:
         s = self.state
-        base = self._base(s)
+        base = base_frame(s)
         latent = self.latent_observation()
         values = {"base_lin_vel": base["lin_vel"], "base_ang_vel": base["ang_vel"], "projected_gravity": base["gravity"],
                   "joint_pos": s["joint_pos"] - R.DEFAULT_Q, "joint_vel": s["joint_vel"], "last_action": self.action,
