@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from rclpy.duration import Duration
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
@@ -70,8 +71,8 @@ def test_ctrl_c_keeps_every_message_received(tmp_path):
             msg = JointState(name=list(R.JOINT_NAMES), position=[float(i)] * 12)
             msg.header.stamp.sec = i
             pub.publish(msg)
-        probe.spin_for(0.05)
-        out = rec.stop()  # SIGINT
+        assert pub.wait_for_all_acked(Duration(seconds=30.0)), "the recorder never acknowledged all 200"
+        out = rec.stop()  # SIGINT with all 200 delivered, not necessarily yet taken by the recorder
         assert rec.returncode == 0, out
     finally:
         probe.close()
@@ -80,3 +81,37 @@ def test_ctrl_c_keeps_every_message_received(tmp_path):
         store = typestore_for([conn.msgtype])
         secs = [store.deserialize_cdr(raw, conn.msgtype).header.stamp.sec for _, _, raw in reader.messages()]
     assert secs == list(range(200)), out
+
+
+def test_stop_takes_every_message_already_delivered():
+    """Stopping with a backlog (all 200 delivered, none taken): ``drain`` takes them all, not one
+    callback per spin for a fixed number of spins."""
+    import time
+
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from anymal_prior_sim.bag_record import drain
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=unique_domain_id())
+    try:
+        rec = rclpy.create_node("drain_rec", context=ctx)
+        src = rclpy.create_node("drain_src", context=ctx)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        counts = {"/t": 0}
+        rec.create_subscription(JointState, "/t", lambda _: counts.update({"/t": counts["/t"] + 1}), qos, raw=True)
+        pub = src.create_publisher(JointState, "/t", qos)
+        deadline = time.monotonic() + 30.0
+        while pub.get_subscription_count() == 0:
+            assert time.monotonic() < deadline, "no discovery in 30 s"
+            time.sleep(0.01)  # polling discovery, which runs on DDS threads
+        for i in range(200):
+            pub.publish(JointState(name=["a"], position=[float(i)]))
+        assert pub.wait_for_all_acked(Duration(seconds=30.0))
+        executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        executor.add_node(rec)
+        drain(rec, counts, executor=executor)
+        assert counts["/t"] == 200
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -20,6 +20,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -30,6 +31,19 @@ from .bag_io import bag_qos, flush, import_msg_type, typestore_for
 DEFAULT_TOPICS = ["/clock", "/joint_states", "/imu/data", "/odom", "/lidar/points", "/elevation_map",
                   "/foot_contacts", "/joint_targets", "/perception/foot_scan", "/perception/sparse_lidar",
                   "/perception/elevation_map", "/policy/state", "/goal_pose", "/cmd_vel", "/policy/motion"]
+
+
+def drain(node: Node, counts: dict[str, int], quiet_s: float = 0.1, limit_s: float = 5.0,
+          executor: Executor | None = None) -> None:
+    """Take what was already delivered before closing: spin_once runs one callback a call, so spin
+    until ``quiet_s`` passes without a message (or ``limit_s``, against a publisher that never stops)."""
+    end = time.monotonic() + limit_s
+    last, quiet_since = sum(counts.values()), time.monotonic()
+    while time.monotonic() < end and time.monotonic() - quiet_since < quiet_s:
+        rclpy.spin_once(node, executor=executor, timeout_sec=quiet_s / 4)
+        n = sum(counts.values())
+        if n != last:
+            last, quiet_since = n, time.monotonic()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,8 +118,7 @@ def main(argv: list[str] | None = None) -> int:
                 break
             if args.until_gone and counts and not any(node.count_publishers(t) for t in counts):
                 break
-        for _ in range(20):  # drain what is already delivered
-            rclpy.spin_once(node, timeout_sec=0.01)
+        drain(node, counts)
     finally:
         writer.close()
         node.get_logger().info(f"wrote {args.output}: " + ", ".join(f"{t}: {n}" for t, n in sorted(counts.items())))
