@@ -1,8 +1,9 @@
-"""The bridge's state messages, built once and refilled every period: what goes out at each publish
-must be that period's state, with nothing left over from the period before.
+"""The bridge's state messages, serialised once and refilled in their bytes every period: what goes
+out at each publish must be that period's state, with nothing left over from the period before.
 
-The publishers are wrapped to serialise each message at the moment it is published, as DDS does, so
-a field that was not refilled shows up as the previous period's value."""
+The publishers are wrapped to keep the bytes each publish hands over (a message object would be
+serialised on the spot, as DDS does), so a field that was not refilled shows up as the previous
+period's value."""
 
 import numpy as np
 import pytest
@@ -30,7 +31,7 @@ def test_every_publish_carries_its_own_periods_state():
         for pub, kind in ((node.pub_joints, JointState), (node.pub_odom, Odometry), (node.pub_imu, Imu),
                           (node.pub_contacts, FootContacts)):
             sent[kind] = []
-            pub.publish = lambda msg, k=kind: sent[k].append(serialize_message(msg))
+            pub.publish = lambda msg, k=kind: sent[k].append(msg if isinstance(msg, bytes) else serialize_message(msg))
         truth = []
         rng = np.random.default_rng(0)
         for _ in range(6):  # targets that move the robot, so every field changes between periods

@@ -4,7 +4,7 @@ The bridge node is built in this process (fast mode, its own ROS domain, no subs
 ``advance`` is called directly; each piece of the period is timed where it runs. Printed per
 terrain, in ms per control period (the LiDAR and the map run every fifth period, so their
 per-period figure is a fifth of one scan or map): physics (``step_control``: the actuator model
-and mj_step), state messages, LiDAR scan, cloud message (building and publishing it), elevation
+and mj_step), state messages, LiDAR scan, cloud message (serialising and publishing it), elevation
 map (computing and publishing it), and the rest of the period.
 
 Run: source scripts/env.sh && python tests/benchmarks/bench_bridge_period.py [--terrains ...] [--periods 3000]
@@ -50,15 +50,11 @@ def period_costs(terrain: str, periods: int) -> tuple[float, dict[str, float]]:
         node.sim.lidar_scan = _timed(cost, "lidar scan", node.sim.lidar_scan)
         publish_cloud = node.pub_cloud.publish
         node.pub_cloud.publish = _timed(cost, "cloud msg", publish_cloud)
-        make_cloud = B.make_cloud
-        B.make_cloud = _timed(cost, "cloud msg", make_cloud)
+        node._cloud.serialize = _timed(cost, "cloud msg", node._cloud.serialize)
         node._publish_map = _timed(cost, "map", node._publish_map)
         t0 = time.perf_counter()
-        try:
-            for _ in range(periods):
-                node.advance()
-        finally:
-            B.make_cloud = make_cloud
+        for _ in range(periods):
+            node.advance()
         wall = time.perf_counter() - t0
         cost["other"] = wall - sum(v for k, v in cost.items() if k != "other")
         return wall / periods, {k: v / periods for k, v in cost.items()}

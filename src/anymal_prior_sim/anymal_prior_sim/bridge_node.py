@@ -10,7 +10,6 @@ Topics (frames per REP-105: odom -> base; stamps are simulation time, also publi
 
 from __future__ import annotations
 
-import array
 import signal
 import sys
 import threading
@@ -33,7 +32,7 @@ from . import robot as R
 from .commands import CommandError, CommandGate
 from .node_utils import ConfigError, ThrottledLog, declare_validated
 from .params import Spec
-from .ros_msgs import make_cloud, stamp, to_seconds
+from .ros_msgs import CloudSerializer, SerializedTemplate, to_seconds
 from .sensors import ElevationMapSpec, LidarPattern
 from .simulator import SimConfig, Simulator
 from .terrain import TERRAIN_NAMES
@@ -63,6 +62,7 @@ SCHEMA: dict[str, Spec] = {
     "imu_frame": Spec(str),
 }
 
+_XYZW = [1, 2, 3, 0]  # geometry_msgs/Quaternion's field order, from MuJoCo's w, x, y, z
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -115,17 +115,40 @@ class SimBridge(Node):
         self.create_service(ResetRobot, "/sim/reset", self._on_reset)
         self.create_service(SetTerrain, "/sim/set_terrain", self._on_set_terrain)
 
-        # the state messages are built once and refilled every period: constructing them (Odometry's
-        # and Imu's nested messages and covariance arrays) was most of the 0.13 ms a period spent on
-        # state output; publish() serialises at once, so refilling after it is safe
-        self._clock = Clock()
-        self._js = JointState(name=list(R.JOINT_NAMES))
-        self._od = Odometry()
-        self._od.header.frame_id, self._od.child_frame_id = p["odom_frame"], p["base_frame"]
-        self._imu = Imu()
-        self._imu.header.frame_id = p["imu_frame"]
-        self._fc = FootContacts(foot_names=list(R.FOOT_NAMES))
-        self._fc.header.frame_id = p["base_frame"]
+        # the state messages are serialised once and refilled in their bytes every period: rclpy's
+        # publish() of a message object converts it field by field (~28 us each, five a period);
+        # publishing bytes costs ~5 us (ros_msgs.SerializedTemplate: how the bytes are found)
+        stamp_slot = (("header.stamp.sec", "header.stamp.nanosec"), "i4")
+        self._clock = SerializedTemplate(Clock(), {"stamp": (("clock.sec", "clock.nanosec"), "i4")})
+        n = len(R.JOINT_NAMES)
+        self._js = SerializedTemplate(
+            JointState(name=list(R.JOINT_NAMES), position=[0.0] * n, velocity=[0.0] * n, effort=[0.0] * n),
+            {"stamp": stamp_slot, "position": (("position",), "f8"), "velocity": (("velocity",), "f8"),
+             "effort": (("effort",), "f8")})
+        od = Odometry()
+        od.header.frame_id, od.child_frame_id = p["odom_frame"], p["base_frame"]
+        xyz = lambda pre: tuple(f"{pre}.{c}" for c in "xyz")  # noqa: E731
+        self._od = SerializedTemplate(od, {
+            "stamp": stamp_slot, "position": (xyz("pose.pose.position"), "f8"),
+            "quat_xyzw": (tuple(f"pose.pose.orientation.{c}" for c in "xyzw"), "f8"),
+            "lin_vel": (xyz("twist.twist.linear"), "f8"), "ang_vel": (xyz("twist.twist.angular"), "f8")})
+        imu = Imu()
+        imu.header.frame_id = p["imu_frame"]
+        self._imu = SerializedTemplate(imu, {
+            "stamp": stamp_slot, "quat_xyzw": (tuple(f"orientation.{c}" for c in "xyzw"), "f8"),
+            "gyro": (xyz("angular_velocity"), "f8"), "acc": (xyz("linear_acceleration"), "f8")})
+        nf = len(R.FOOT_NAMES)
+        fc = FootContacts(foot_names=list(R.FOOT_NAMES), in_contact=[False] * nf, normal_force=[0.0] * nf)
+        fc.header.frame_id = p["base_frame"]
+        self._fc = SerializedTemplate(fc, {"stamp": stamp_slot, "in_contact": (("in_contact",), "?"),
+                                           "normal_force": (("normal_force",), "f4")})
+        self._cloud = CloudSerializer(p["lidar_frame"])
+        spec = self.sim.config.elevation
+        em = ElevationMap(resolution=spec.resolution, size_x=spec.cells, size_y=spec.cells,
+                          heights=[0.0] * (spec.cells * spec.cells))
+        em.header.frame_id = p["odom_frame"]
+        self._map = SerializedTemplate(em, {"stamp": stamp_slot, "center": (("center.x", "center.y"), "f8"),
+                                            "heights": (("heights",), "f4")})
 
         self.video = None
         if p["video_path"]:
@@ -210,54 +233,39 @@ class SimBridge(Node):
         self._publish_state()
         if self.p["lidar_enabled"] and self.period % self.lidar_every == 0:
             pts, rings = self.sim.lidar_scan()
-            self.pub_cloud.publish(make_cloud(pts, rings, self.p["lidar_frame"], self.sim.time))
+            self.pub_cloud.publish(self._cloud.serialize(pts, rings, self.sim.time))
         if self.p["elevation_map_enabled"] and self.period % self.map_every == 0:
             self._publish_map()
         if self.video is not None and self.period % self.video_every == 0:
             self.video.add(self.renderer.frame(self.sim.data))
 
     def _publish_state(self) -> None:
-        st = stamp(self.sim.time)
-        self._clock.clock = st
-        self.pub_clock.publish(self._clock)
-        q, dq, tau = self.sim.joint_state()
+        t = self.sim.time
+        for tpl in (self._clock, self._js, self._od, self._imu, self._fc):
+            tpl.set_stamp(t)
+        self.pub_clock.publish(self._clock.serialized())
         js = self._js
-        js.header.stamp = st
-        js.position, js.velocity, js.effort = array.array("d", q), array.array("d", dq), array.array("d", tau)
-        self.pub_joints.publish(js)
+        js["position"], js["velocity"], js["effort"] = self.sim.joint_state()
+        self.pub_joints.publish(js.serialized())
         base = self.sim.base_state()
         od = self._od
-        od.header.stamp = st
-        pos, qt = od.pose.pose.position, od.pose.pose.orientation
-        pos.x, pos.y, pos.z = base.position.tolist()
-        qt.w, qt.x, qt.y, qt.z = base.quat_wxyz.tolist()
-        tw = od.twist.twist
-        tw.linear.x, tw.linear.y, tw.linear.z = base.lin_vel_body.tolist()
-        tw.angular.x, tw.angular.y, tw.angular.z = base.ang_vel_body.tolist()
-        self.pub_odom.publish(od)
-        quat, gyro, acc = self.sim.imu()
+        od["position"], od["quat_xyzw"] = base.position, base.quat_wxyz[_XYZW]
+        od["lin_vel"], od["ang_vel"] = base.lin_vel_body, base.ang_vel_body
+        self.pub_odom.publish(od.serialized())
         imu = self._imu
-        imu.header.stamp = st
-        imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = quat.tolist()
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gyro.tolist()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = acc.tolist()
-        self.pub_imu.publish(imu)
-        contact, force = self.sim.foot_contacts()
+        quat, imu["gyro"], imu["acc"] = self.sim.imu()
+        imu["quat_xyzw"] = quat[_XYZW]
+        self.pub_imu.publish(imu.serialized())
         fc = self._fc
-        fc.header.stamp = st
-        fc.in_contact, fc.normal_force = contact.tolist(), array.array("f", force.astype(np.float32))
-        self.pub_contacts.publish(fc)
+        fc["in_contact"], fc["normal_force"] = self.sim.foot_contacts()
+        self.pub_contacts.publish(fc.serialized())
 
     def _publish_map(self) -> None:
         centre, h = self.sim.elevation_map()
-        spec = self.sim.config.elevation
-        msg = ElevationMap(resolution=spec.resolution, size_x=spec.cells, size_y=spec.cells)
-        msg.header.stamp, msg.header.frame_id = stamp(self.sim.time), self.p["odom_frame"]
-        msg.center.x, msg.center.y = float(centre[0]), float(centre[1])
-        heights = array.array("f")
-        heights.frombytes(np.ascontiguousarray(h, dtype=np.float32).tobytes())  # ix-major, as documented
-        msg.heights = heights  # array.array skips rosidl's per-element checks (0.8 ms -> 0.05 ms)
-        self.pub_map.publish(msg)
+        m = self._map
+        m.set_stamp(self.sim.time)
+        m["center"], m["heights"] = centre, h.reshape(-1)  # ix-major, as documented
+        self.pub_map.publish(m.serialized())
 
     def run(self, executor: SingleThreadedExecutor) -> None:
         mode, duration = self.p["mode"], self.p["duration_s"]

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import array
+from collections.abc import Sequence
+from functools import reduce
+
 import numpy as np
 from builtin_interfaces.msg import Time
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import PointCloud2, PointField
 
 CLOUD_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("ring", "<u2"), ("_pad", "<u2")])
@@ -49,3 +54,139 @@ def read_cloud_xyz(msg: PointCloud2) -> np.ndarray:
                    "itemsize": msg.point_step})
     buf = np.frombuffer(bytes(msg.data), dtype=dt, count=n)
     return np.stack([buf["x"], buf["y"], buf["z"]], -1)
+
+
+# --- messages serialised once, refilled in their bytes -----------------------------------------
+# rclpy's publish() of a message object converts it to C field by field (~28 us for an Odometry);
+# publish() of its serialised bytes costs ~5 us. The bridge publishes five state messages every
+# period, so it keeps each one serialised and rewrites only the bytes of the values that change.
+
+_MARKS = (0x41, 0x5A)  # the bytes marked values are made of; the template's own values are all zero
+
+
+def _get(msg, path: str):
+    return reduce(getattr, path.split("."), msg)
+
+
+def _set(msg, path: str, value) -> None:
+    *head, last = path.split(".")
+    setattr(reduce(getattr, head, msg), last, value)
+
+
+def _fill(old, dtype: np.dtype, byte: int):
+    """A value of the field's own kind and length, every byte of it ``byte`` (bool: True/False)."""
+    n = 1 if np.isscalar(old) or isinstance(old, bool) else len(old)
+    if dtype == np.bool_:
+        vals = [bool(byte)] * n
+    else:
+        vals = np.frombuffer(bytes([byte]) * (n * dtype.itemsize), dtype).tolist()
+    if np.isscalar(old) or isinstance(old, bool):
+        return vals[0]
+    if isinstance(old, array.array):
+        return array.array(old.typecode, vals)
+    if isinstance(old, np.ndarray):
+        return np.array(vals, dtype=old.dtype)
+    return vals
+
+
+class SerializedTemplate:
+    """One message serialised once; named slots of fixed-size fields rewritten in its bytes.
+
+    No CDR layout is assumed: each slot's bytes are found by serialising the message again with that
+    field marked (twice, with different bytes) and taking the bytes that carry the marks, which must
+    be contiguous and exactly as many as the values. Sequences keep the length they have in ``msg``; strings are fixed at construction.
+    """
+
+    def __init__(self, msg, slots: dict[str, tuple[Sequence[str], str]]) -> None:
+        self.msg_type = type(msg)
+        dtypes = {name: np.dtype(dt) for name, (_, dt) in slots.items()}
+        for name, (paths, _) in slots.items():
+            for path in paths:
+                _set(msg, path, _fill(_get(msg, path), dtypes[name], 0))
+        base = np.frombuffer(serialize_message(msg), np.uint8)
+        if base[1] != 1:
+            raise RuntimeError("serialize_message gave big-endian CDR; the templates write little-endian")
+        self._buf = bytearray(base.tobytes())
+        self._views: dict[str, np.ndarray] = {}
+        for name, (paths, _) in slots.items():
+            dt = dtypes[name].newbyteorder("<") if dtypes[name].itemsize > 1 else dtypes[name]
+            start = end = None
+            for path in paths:
+                old = _get(msg, path)
+                marked = []
+                for mark in _MARKS:
+                    _set(msg, path, _fill(old, dtypes[name], 1 if dt == np.bool_ else mark))
+                    marked.append(np.frombuffer(serialize_message(msg), np.uint8))
+                _set(msg, path, old)
+                if any(len(m) != len(base) for m in marked):
+                    raise RuntimeError(f"slot '{name}': field '{path}' changes the message's size")
+                # alignment padding is not cleared by the serialiser (it differs between calls), so
+                # a field's bytes are those that carry the marks, not those that differ
+                hits = (base == 0) & np.logical_and.reduce(
+                    [m == (1 if dt == np.bool_ else mark) for m, mark in zip(marked, _MARKS)])
+                changed = np.flatnonzero(hits)
+                n = (1 if np.isscalar(old) or isinstance(old, bool) else len(old)) * dt.itemsize
+                if len(changed) != n or changed[-1] - changed[0] + 1 != n or (end is not None and changed[0] != end):
+                    raise RuntimeError(f"slot '{name}': field '{path}' is not {n} contiguous bytes after the last")
+                start = changed[0] if start is None else start
+                end = changed[-1] + 1
+            self._views[name] = np.frombuffer(self._buf, dt, (end - start) // dt.itemsize, start)
+
+    def __setitem__(self, name: str, values) -> None:
+        self._views[name][...] = values
+
+    def set_stamp(self, t: float, name: str = "stamp") -> None:
+        """A builtin_interfaces/Time slot declared as ``'i4'`` over (sec, nanosec)."""
+        st = stamp(t)
+        self._views[name][...] = (st.sec, st.nanosec)
+
+    def serialized(self) -> bytes:
+        return bytes(self._buf)
+
+
+_XYZ_VOID = np.dtype((np.void, 12))
+_CLOUD_WRITE = np.dtype({"names": ["xyz", "ring"], "formats": [_XYZ_VOID, "<u2"], "offsets": [0, 12],
+                         "itemsize": CLOUD_DTYPE.itemsize})  # CLOUD_DTYPE's bytes; _pad stays zero
+
+
+class CloudSerializer:
+    """The bridge's PointCloud2 (the layout of ``make_cloud``) serialised straight from the scan.
+
+    The message is a fixed prefix, the data's length and bytes, and a fixed suffix; the prefix and
+    suffix are cut from two serialisations of the same cloud with different data, and checked."""
+
+    def __init__(self, frame: str) -> None:
+        w = CLOUD_DTYPE.itemsize
+        empty = make_cloud(np.zeros((0, 3), np.float32), np.zeros(0, np.uint16), frame, 0.0)
+        one = make_cloud(np.full((1, 3), 1.5, np.float32), np.full(1, 7, np.uint16), frame, 0.0)
+        s0, s1 = serialize_message(empty), serialize_message(one)
+        data = bytes(one.data)
+        # s0 = prefix + u32 0 + suffix; s1 = the prefix (width, row_step changed) + u32 w + data + suffix
+        at = next((k for k in range(len(s0) - 4, -1, -1)
+                   if s0[k:k + 4] == bytes(4) and s1[k:k + 4] == w.to_bytes(4, "little")
+                   and s1[k + 4:k + 4 + w] == data and s1[k + 4 + w:] == s0[k + 4:]), None)
+        if at is None:
+            raise RuntimeError("could not find the PointCloud2 data field in its serialisation")
+        self._tpl = SerializedTemplate(empty, {"stamp": (("header.stamp.sec", "header.stamp.nanosec"), "i4"),
+                                               "width": (("width",), "u4"), "row_step": (("row_step",), "u4")})
+        self._at, self._suffix = at, bytes(s0[at + 4:])
+        self._buf = bytearray()
+
+    def serialize(self, points: np.ndarray, rings: np.ndarray, t: float) -> bytes:
+        n, w = len(points), CLOUD_DTYPE.itemsize
+        tpl = self._tpl
+        tpl.set_stamp(t)
+        tpl["width"], tpl["row_step"] = n, n * w
+        total = self._at + 4 + n * w + len(self._suffix)
+        if len(self._buf) < total:
+            self._buf = bytearray(total + 64 * w)  # zeroed: the pad bytes stay zero for good
+        buf = self._buf
+        buf[: self._at] = tpl.serialized()[: self._at]
+        buf[self._at : self._at + 4] = (n * w).to_bytes(4, "little")
+        off = self._at + 4
+        if n:  # xyz as one 12-byte item a point: numpy's inner loop runs over points, not over 3
+            rec = np.frombuffer(buf, _CLOUD_WRITE, n, off)
+            rec["xyz"] = np.ascontiguousarray(points, np.float32).view(_XYZ_VOID)[:, 0]
+            rec["ring"] = rings
+        buf[off + n * w : total] = self._suffix
+        return bytes(memoryview(buf)[:total])
