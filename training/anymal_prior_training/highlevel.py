@@ -21,7 +21,7 @@ from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, valida
 
 from . import config as cfgmod
 from .envs.frozen_prior import FrozenPrior
-from .envs.highlevel_env import HighLevelEnv
+from .envs.highlevel_env import HighLevelEnv, StudentObservation
 from .lowlevel import PPO_SCHEMA, resume, runner_config
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
@@ -55,9 +55,10 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
             "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
 
 
-def make_env(cfg: dict, seed: int = 0, threads: int = 1) -> HighLevelEnv:
+def make_env(cfg: dict, seed: int = 0, threads: int = 1, student: StudentObservation | None = None) -> HighLevelEnv:
     prior = pathlib.Path(cfg["env"]["prior"])
-    return HighLevelEnv(cfg, FrozenPrior(prior if prior.is_absolute() else REPO / prior, threads), seed=seed)
+    return HighLevelEnv(cfg, FrozenPrior(prior if prior.is_absolute() else REPO / prior, threads), seed=seed,
+                        student=student)
 
 
 def main(argv: list[str] | None = None) -> int:

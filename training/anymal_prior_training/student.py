@@ -1,39 +1,97 @@
-"""The student's export: ONNX graph (GRU belief encoder + high-level head) and its manifest.
+"""The student: distillation from the high-level teacher, and its export (ONNX + manifest).
 
+  python -m anymal_prior_training.student train --teacher runs/highlevel/a/model_3000.pt --out runs/student/a [--iterations 300]
+  python -m anymal_prior_training.student export --checkpoint runs/student/a/model_300.pt --out training/artifacts/student
   python -m anymal_prior_training.student export-random --lowlevel training/artifacts/lowlevel --out runs/student_random
 
-Until distillation ("Task training, part 2") ships a trained student, ``export-random`` writes a
-randomly initialised one with a complete, checked manifest: labelled untrained in the manifest, it
-exists so that the policy node's goal control, its checks and its tests run end to end.
+``train`` runs rsl-rl's Distillation (``distillation.py``) on the teacher's environment in the
+student's form, with the noise of ``configs/student.yaml``. ``export-random`` writes a randomly
+initialised student with a complete, checked manifest, labelled untrained: it exists so that the
+policy node's goal control, its checks and its tests run without a trained one.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
 
 import torch
 
+from anymal_prior_policy.extero_noise import ExteroNoiseConfig
 from anymal_prior_policy.foot_scan import RingPattern
 from anymal_prior_policy.manifest import load_manifest, sha256
-from anymal_prior_policy.observations import student_policy
+from anymal_prior_policy.observations import PROPRIO, student_policy
 from anymal_prior_policy.runtime import STUDENT_FORMAT, student_expectations
 from anymal_prior_policy.sparse_lidar import SparseCone
+from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
 
+from . import config as cfgmod
+from .checkpoints import load_checkpoint
 from .models.student import StudentPolicy, export_onnx
 
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
-def export(model: StudentPolicy, lowlevel: pathlib.Path, out: pathlib.Path, trained: str) -> dict:
+STUDENT_SCHEMA = {
+    "gradient_length": Spec(int, 1, 10000), "learning_rate": Spec(float, 0.0, 1.0),
+    "num_learning_epochs": Spec(int, 1, 100), "num_steps_per_env": Spec(int, 1, 10000),
+    "max_grad_norm": Spec(float, 0.0, 1e6), "gru_hidden": Spec(int, 1, 4096), "gru_layers": Spec(int, 1, 8),
+    "head_dims": Spec(list, 1, 8192, item=int, min_len=1), "save_interval": Spec(int, 1, 100000),
+    "action_noise_std": Spec(float, 0.0, 10.0),
+}
+PROPRIO_SCHEMA = {t.name: Spec(float, 0.0, 10.0) for t in PROPRIO}
+EXTERO_SCHEMA = {f.name: Spec(float, 0.0, 10.0) for f in dataclasses.fields(ExteroNoiseConfig)}
+
+
+def load_config(path: str | pathlib.Path, num_envs: int | None = None) -> dict:
+    """The student config with the teacher's config it names (its env, with env_overrides)."""
+    from .highlevel import load_config as load_teacher_config
+
+    path = pathlib.Path(path)
+    raw = read_yaml_mapping(path)
+    if set(raw) != {"teacher_config", "env_overrides", "student", "noise"}:
+        raise ConfigError(f"{path}: expected exactly the keys teacher_config, env_overrides, student, noise")
+    tpath = pathlib.Path(raw["teacher_config"])
+    teacher = load_teacher_config(tpath if tpath.is_absolute() else REPO / tpath, num_envs,
+                                  [f"env.{k}={json.dumps(v)}" for k, v in (raw["env_overrides"] or {}).items()])
+    noise = raw["noise"]
+    if not isinstance(noise, dict) or set(noise) != {"proprio", "extero"}:
+        raise ConfigError(f"{path}: noise: expected the sections proprio, extero")
+    return {"teacher": teacher, "student": validate(raw["student"], STUDENT_SCHEMA, f"{path}: student"),
+            "noise": {"proprio": validate(noise["proprio"], PROPRIO_SCHEMA, f"{path}: noise.proprio"),
+                      "extero": validate(noise["extero"], EXTERO_SCHEMA, f"{path}: noise.extero")}}
+
+
+def make_env(cfg: dict, seed: int = 0):
+    from .envs.highlevel_env import StudentObservation
+    from .highlevel import make_env as make_teacher_env
+
+    obs = StudentObservation(dict(cfg["noise"]["proprio"]), ExteroNoiseConfig(**cfg["noise"]["extero"]))
+    return make_teacher_env(cfg["teacher"], seed, student=obs)
+
+
+def make_runner(cfg: dict, env, log_dir: str | None):
+    from rsl_rl.runners import DistillationRunner
+
+    from .distillation import distillation_config
+
+    return DistillationRunner(env, distillation_config(cfg, env.prior.fab_std.tolist()), log_dir=log_dir, device="cpu")
+
+
+def export(model: StudentPolicy, lowlevel: pathlib.Path, out: pathlib.Path, trained: str,
+           start_motion: str = "walk_forward") -> dict:
     out.mkdir(parents=True, exist_ok=True)
     export_onnx(model, str(out / "student.onnx"))
     ll = load_manifest(lowlevel)
     scan_points, cone = 4 * RingPattern().points_per_foot, SparseCone()
+    channels = int(ll["fld"]["latent_channels"])
     manifest = {
         "format": STUDENT_FORMAT,
         "files": {"policy": {"path": "student.onnx", "sha256": sha256(out / "student.onnx")}},
-        **student_expectations(scan_points, cone.size),
+        **student_expectations(scan_points, cone.size, channels),
+        "start_motion": start_motion_name(ll, start_motion),
         "gru": {"hidden": model.hidden, "layers": model.layers, "inputs": ["obs", "h_in"], "outputs": ["action", "h_out"]},
         "lowlevel": {"policy_sha256": ll["files"]["policy"]["sha256"], "fld_sha256": ll["files"]["fld"]["sha256"]},
         "perception": {"ring_radii": list(RingPattern().radii), "ring_counts": list(RingPattern().counts),
@@ -46,18 +104,78 @@ def export(model: StudentPolicy, lowlevel: pathlib.Path, out: pathlib.Path, trai
     return manifest
 
 
+def start_motion_name(lowlevel_manifest: dict, pattern: str) -> str:
+    """The first of the prior's motions whose name holds ``pattern``, as the environment picks its
+    nominal (``env.nominal_motion``): the motion whose start latent a reset student runs from."""
+    names = [m["name"] for m in lowlevel_manifest["motions"] if pattern in m["name"]]
+    if not names:
+        raise ValueError(f"start motion {pattern!r} names none of the prior's motions")
+    return names[0]
+
+
+def load_student(checkpoint: str | pathlib.Path, cfg: dict, env) -> StudentPolicy:
+    """A distillation checkpoint's student as the exported module (rsl-rl's RNNModel, rebuilt and
+    loaded, then copied weight for weight)."""
+    runner = make_runner(cfg, env, None)
+    ck = load_checkpoint(checkpoint, ("student_state_dict",))
+    runner.alg.student.load_state_dict(ck["student_state_dict"])
+    return StudentPolicy.from_rsl_rl(runner.alg.student)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train", help="distil a teacher checkpoint into the student")
+    t.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "student.yaml"))
+    t.add_argument("--teacher", required=True, help="the teacher's PPO checkpoint (actor weights)")
+    t.add_argument("--out", required=True)
+    t.add_argument("--iterations", type=int, default=300)
+    t.add_argument("--num-envs", type=int, default=None)
+    t.add_argument("--threads", type=int, default=1)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--resume", default=None, help="a distillation checkpoint to continue (student, teacher, optimizer)")
+    x = sub.add_parser("export", help="a distillation checkpoint's student -> ONNX + manifest")
+    x.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "student.yaml"))
+    x.add_argument("--checkpoint", required=True)
+    x.add_argument("--out", required=True)
     r = sub.add_parser("export-random", help="a randomly initialised student (for tests and the node's plumbing)")
     r.add_argument("--lowlevel", required=True, help="the low-level export it is paired with")
     r.add_argument("--out", required=True)
     r.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    if args.cmd == "export-random":
+        torch.manual_seed(args.seed)
+        ll = load_manifest(pathlib.Path(args.lowlevel))
+        model = StudentPolicy(student_policy(latent_channels=int(ll["fld"]["latent_channels"])).size)
+        m = export(model, pathlib.Path(args.lowlevel), pathlib.Path(args.out), trained="no: random initialisation")
+        print(f"wrote an UNTRAINED student ({m['observation_size']} inputs) to {args.out}")
+        return 0
+    if args.cmd == "export":
+        cfg = load_config(args.config, num_envs=1)
+        env = make_env(cfg)
+        model = load_student(args.checkpoint, cfg, env)
+        prior = pathlib.Path(cfg["teacher"]["env"]["prior"])
+        m = export(model, prior if prior.is_absolute() else REPO / prior, pathlib.Path(args.out),
+                   trained=f"distilled: {args.checkpoint}", start_motion=cfg["teacher"]["env"]["nominal_motion"])
+        print(f"wrote the student ({m['observation_size']} inputs) from {args.checkpoint} to {args.out}")
+        return 0
     torch.manual_seed(args.seed)
-    model = StudentPolicy(student_policy().size)
-    m = export(model, pathlib.Path(args.lowlevel), pathlib.Path(args.out), trained="no: random initialisation")
-    print(f"wrote an UNTRAINED student ({m['observation_size']} inputs) to {args.out}")
+    torch.set_num_threads(args.threads)
+    cfg = load_config(args.config, args.num_envs)
+    cfg["teacher"]["env"]["nthread"] = args.threads
+    env = make_env(cfg, args.seed)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps({**cfg, "teacher_checkpoint": args.teacher}, indent=1))
+    runner = make_runner(cfg, env, str(out))
+    # rsl-rl's load unpickles: each file is first checked to load as weights only
+    if args.resume:
+        load_checkpoint(args.resume, ("student_state_dict", "teacher_state_dict"))
+        runner.load(args.resume)
+    else:
+        load_checkpoint(args.teacher, ("actor_state_dict",))
+        runner.load(args.teacher)  # a PPO checkpoint: rsl-rl loads its actor as the teacher, nothing else
+    runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 
 

@@ -81,23 +81,27 @@ def lowlevel_critic(latent_channels: int) -> Layout:
 HIGHLEVEL_ACTION: tuple[tuple[str, int], ...] = (("latent_command", 16), ("joint_residual", 12))
 
 
-def student_policy(scan_points: int = 208, cone_bins: int = 288) -> Layout:
+def student_policy(scan_points: int = 208, cone_bins: int = 288, latent_channels: int = 4) -> Layout:
     """The deployable high-level (the distilled student): proprioception as the low-level sees it,
-    the goal, and the exteroception the perception node publishes. No privileged terms."""
+    the goal, the exteroception the perception node publishes, and the latent command it ran last
+    step (its own output, as ``last_action`` is: the student outputs absolute latent commands, and a
+    phase that goes round at f is read off the last one far more easily than carried in a GRU).
+    No privileged terms."""
     return Layout(PROPRIO + (
         Term("last_action", 12, 1.0, "previous joint action (low-level action + residual)"),
         Term("goal", 2, 0.2, "goal position in the yaw-aligned base frame [m]"),
         Term("velocity_command", 1, 1.0, "v_cmd: coarse forward-speed limit toward the goal [m/s]"),
         Term("foot_scan", scan_points, 1.0, "terrain heights around each foot relative to the foot [m], clipped to +-1"),
         Term("sparse_lidar", cone_bins, 0.1, "sparse LiDAR cone ranges [m] (empty bin = max range)"),
+        Term("latent", 5 * latent_channels, 1.0, "the latent fed to the prior last step (as the prior sees it)"),
     ))
 
 
 def teacher_policy(scan_points: int = 208, cone_bins: int = 288, latent_channels: int = 4) -> Layout:
-    """The high-level teacher (PPO, simulation only): the student's terms without noise, plus the
-    latent the prior is running on and the paper's privileged states (contacts, friction, the push)."""
-    return Layout(student_policy(scan_points, cone_bins).terms + (
-        Term("latent", 5 * latent_channels, 1.0, "the latent fed to the prior last step (as the prior sees it)"),
+    """The high-level teacher (PPO, simulation only): the student's terms without noise, then the
+    paper's privileged states (contacts, friction, the push). The student's terms come first, so
+    the student's observation is the head of the teacher's plus noise."""
+    return Layout(student_policy(scan_points, cone_bins, latent_channels).terms + (
         Term("foot_force", 4, 0.01, "foot contact normal forces [N]"),
         Term("leg_contact", 8, 1.0, "thigh then shank contact per leg (1: touching)"),
         Term("friction", 1, 1.0, "foot friction coefficient"),

@@ -160,13 +160,14 @@ class PolicyCore:
         return {"mode": self.mode, "status": self.status, "reached_since": self.reached_since,
                 "last_action": self.last_action.copy(), "motion": self.motion.current,
                 "latent": LatentParams(lat.phase.copy(), lat.frequency.copy(), lat.amplitude.copy(), lat.offset.copy()),
-                "h": None if self.student is None else self.student.h.copy(), "goal": self.goal}
+                "h": None if self.student is None else (self.student.h.copy(), self.student.last_command.copy()),
+                "goal": self.goal}
 
     def restore(self, snap: dict) -> None:
         self.mode, self.status, self.reached_since = snap["mode"], snap["status"], snap["reached_since"]
         self.last_action, self.motion.current, self.motion.latent = snap["last_action"], snap["motion"], snap["latent"]
         if self.student is not None:
-            self.student.h = snap["h"]
+            self.student.h, self.student.last_command = snap["h"]
         if self.goal is None and snap["goal"] is not None and self.mode != Mode.GOAL_REACHED:
             self.goal = snap["goal"]  # reached in the tick being redone: it may not be reached this time
 

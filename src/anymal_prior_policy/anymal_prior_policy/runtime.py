@@ -32,8 +32,8 @@ def lowlevel_expectations(channels: int) -> dict:
             "actuation": act.manifest(), "latent": {"still_amplitude": STILL_AMPLITUDE}}
 
 
-def student_expectations(scan_points: int, cone_bins: int) -> dict:
-    layout = student_policy(scan_points, cone_bins)
+def student_expectations(scan_points: int, cone_bins: int, latent_channels: int = 4) -> dict:
+    layout = student_policy(scan_points, cone_bins, latent_channels)
     timing = R.Timing()
     return {"observation": layout.manifest(), "observation_size": layout.size, "joint_names": list(R.JOINT_NAMES),
             "action": [{"name": n, "size": s} for n, s in HIGHLEVEL_ACTION],
@@ -128,16 +128,24 @@ class MotionCommander:
 
 
 class Student:
-    """The distilled high-level: GRU belief state owned here, reset on demand."""
+    """The distilled high-level: its GRU belief state and the latent command it ran last (which it
+    observes, ``observations.student_policy``) are owned here, and reset on demand: to zero, and to
+    the start latent of the manifest's ``start_motion``, as the training environment starts it."""
 
     def __init__(self, folder: str | pathlib.Path, lowlevel: LowLevel, scan_points: int, cone_bins: int, threads: int = 1):
         self.folder = pathlib.Path(folder)
         m = load_manifest(self.folder, STUDENT_FORMAT)
-        check_manifest(m, student_expectations(scan_points, cone_bins))
+        check_manifest(m, student_expectations(scan_points, cone_bins, lowlevel.channels))
         ll_files = lowlevel.manifest["files"]
         identity = {"lowlevel": {"policy_sha256": ll_files["policy"]["sha256"], "fld_sha256": ll_files["fld"]["sha256"]}}
         check_manifest(m, identity)  # trained on this very prior and FLD
-        self.manifest, self.layout = m, student_policy(scan_points, cone_bins)
+        self.manifest, self.layout = m, student_policy(scan_points, cone_bins, lowlevel.channels)
+        self.ll = lowlevel
+        try:
+            start = lowlevel.motions[lowlevel.motion_index(m["start_motion"])]["start_latent"]
+        except KeyError as e:
+            raise ManifestError(f"{m['_path']}: start_motion: {e.args[0]}") from None
+        self.start_command = np.asarray(start, dtype=np.float64)
         path = self.folder / m["files"]["policy"]["path"]
         self.session = session(path, threads)
         names = [i.name for i in self.session.get_inputs()]
@@ -145,14 +153,18 @@ class Student:
             raise ManifestError(f"{path}: inputs {names}, expected ['obs', 'h_in']")
         g = m["gru"]
         self.h0 = np.zeros((int(g["layers"]), 1, int(g["hidden"])), dtype=np.float32)
-        self.h = self.h0.copy()
+        self.reset()
 
     def reset(self) -> None:
         self.h = self.h0.copy()
+        self.last_command = self.start_command.copy()
 
     def act(self, values: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """-> (latent command [16], joint residual [12]); advances the belief state."""
-        obs = self.layout.build({k: np.asarray(v)[None] for k, v in values.items()})
+        latent = LatentParams.from_command(self.last_command, self.ll.channels).observation(self.ll.fab_mean, self.ll.fab_std)
+        obs = self.layout.build({**{k: np.asarray(v)[None] for k, v in values.items()}, "latent": latent[None]})
         action, self.h = self.session.run(["action", "h_out"], {"obs": obs, "h_in": self.h})
         a = action[0].astype(np.float64)
-        return a[:16], a[16:28]
+        n = 4 * self.ll.channels
+        self.last_command = a[:n].copy()
+        return a[:n], a[n:n + R.NUM_JOINTS]

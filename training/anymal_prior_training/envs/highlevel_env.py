@@ -24,15 +24,18 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from anymal_prior_policy.extero_noise import ExteroNoise, ExteroNoiseConfig
 from anymal_prior_policy.foot_scan import RingPattern, foot_scan
 from anymal_prior_policy.latent import LatentParams, propagate
-from anymal_prior_policy.observations import HIGHLEVEL_ACTION, teacher_policy
+from anymal_prior_policy.observations import HIGHLEVEL_ACTION, student_policy, teacher_policy
 from anymal_prior_policy.sparse_lidar import SparseCone
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model
 from anymal_prior_sim.params import ConfigError
 from anymal_prior_sim.raycast import TerrainRaycaster
 from anymal_prior_sim.terrain import generate
+
+from dataclasses import dataclass, field
 
 from .backend import MujocoBatchBackend, PhysicsBackend, base_frame, push
 from .frozen_prior import FrozenPrior
@@ -48,8 +51,37 @@ def goal_in_base(goal_xy: np.ndarray, base_xy: np.ndarray, yaw: np.ndarray) -> n
     return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], -1)
 
 
+def absolute_action(action, nominal_command, fab_std, phase_scale: float, residual_scale: float):
+    """The teacher's action [N, 28] (latent action around the nominal, residual action) in the
+    student's form: the absolute latent command (phase unwrapped: ``from_command`` wraps it) and the
+    residual in the prior's action units. numpy or torch alike; the one definition both use."""
+    n, c = action.shape[0], fab_std.shape[-1]
+    r, nom = action[:, :LATENT_SIZE].reshape(n, c, 4), nominal_command.reshape(n, c, 4)
+    lat = [nom[..., 0] + phase_scale * r[..., 0]] + [nom[..., k] + fab_std[k - 1] * r[..., k] for k in (1, 2, 3)]
+    stack = (lambda xs: np.stack(xs, -1)) if isinstance(action, np.ndarray) else (lambda xs: torch.stack(xs, -1))
+    cat = np.concatenate if isinstance(action, np.ndarray) else torch.cat
+    return cat([stack(lat).reshape(n, LATENT_SIZE), residual_scale * action[:, LATENT_SIZE:]], -1)
+
+
+@dataclass(frozen=True)
+class StudentObservation:
+    """What the student sees in distillation (``observations.student_policy``), with noise: uniform
+    noise on proprioception (per term, in its physical unit, Isaac Lab's usual magnitudes) and the
+    exteroception's noise and fault models (``ExteroNoise``)."""
+
+    proprio_noise: dict = field(default_factory=lambda: {"base_lin_vel": 0.1, "base_ang_vel": 0.2,
+                                                         "projected_gravity": 0.05, "joint_pos": 0.01, "joint_vel": 1.5})
+    extero: ExteroNoiseConfig = field(default_factory=ExteroNoiseConfig)
+
+
 class HighLevelEnv(VecEnv):
-    def __init__(self, cfg: dict, prior: FrozenPrior, backend: PhysicsBackend | None = None, seed: int = 0):
+    """``student``: distillation's form. Observation groups ``teacher`` (the teacher's, noiseless),
+    ``student`` (``student_policy`` with noise) and ``nominal`` (the nominal latent command, which
+    turns the teacher's actions into the student's); actions in the student's form (absolute latent
+    command, residual in the prior's units), the form the policy node runs."""
+
+    def __init__(self, cfg: dict, prior: FrozenPrior, backend: PhysicsBackend | None = None, seed: int = 0,
+                 student: StudentObservation | None = None):
         self.cfg = cfg
         e = cfg["env"]
         self.num_envs = n = e["num_envs"]
@@ -70,6 +102,10 @@ class HighLevelEnv(VecEnv):
         self.caster = TerrainRaycaster(model, threads=e["nthread"])
         self.cone, self.rings = SparseCone(), RingPattern()
         self.layout = teacher_policy(4 * self.rings.points_per_foot, self.cone.size, prior.channels)
+        self.student = student
+        if student is not None:
+            self.student_layout = student_policy(4 * self.rings.points_per_foot, self.cone.size, prior.channels)
+            self.extero_noise = ExteroNoise(n, 4, student.extero, np.random.default_rng(seed + 1))
         self.rewards = RewardTable(cfg["rewards"], self.dt, n)
         names = [m["name"] for m in prior.runtime.motions if e["nominal_motion"] in m["name"]]
         if not names:
@@ -99,23 +135,24 @@ class HighLevelEnv(VecEnv):
 
     def latent_from_action(self, a: np.ndarray) -> LatentParams:
         """The absolute latent command for latent actions [N, 16] around the propagated nominal."""
-        c = self.prior.channels
-        r = a.reshape(-1, c, 4)
-        std = self.prior.fab_std  # [3, C]
-        nom = self.nominal
-        return LatentParams((nom.phase + self.phase_scale * r[..., 0]) % 1.0, nom.frequency + std[0] * r[..., 1],
-                            nom.amplitude + std[1] * r[..., 2], nom.offset + std[2] * r[..., 3])
+        full = np.concatenate([a, np.zeros((len(a), RESIDUAL_SIZE))], -1)
+        cmd = absolute_action(full, self.nominal.command(), self.prior.fab_std, self.phase_scale, 0.0)
+        return LatentParams.from_command(cmd[:, :LATENT_SIZE], self.prior.channels)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         e = self.cfg["env"]
         a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -e["clip_actions"], e["clip_actions"])
-        latent = self.latent_from_action(a[:, :LATENT_SIZE])
+        if self.student is None:
+            latent = self.latent_from_action(a[:, :LATENT_SIZE])
+            self.residual = e["residual_scale"] * a[:, LATENT_SIZE:]
+        else:
+            latent = LatentParams.from_command(a[:, :LATENT_SIZE], self.prior.channels)
+            self.residual = a[:, LATENT_SIZE:].copy()
         self.command = latent.command()
         s0, base0 = self.state, base_frame(self.state)
         self.low_action = self.prior.act({
             "base_lin_vel": base0["lin_vel"], "base_ang_vel": base0["ang_vel"], "projected_gravity": base0["gravity"],
             "joint_pos": s0["joint_pos"] - R.DEFAULT_Q, "joint_vel": s0["joint_vel"], "last_action": self.action}, latent)
-        self.residual = e["residual_scale"] * a[:, LATENT_SIZE:]
         self.last_action, self.action = self.action, self.low_action + self.residual
         self.backend.step(R.DEFAULT_Q + self.actuation.action_scale * self.action, self.timing.decimation)
         self.nominal = propagate(self.nominal, self.dt)
@@ -186,6 +223,8 @@ class HighLevelEnv(VecEnv):
         self.episode_length_buf[torch.from_numpy(ids)] = 0
         self.nominal.phase[ids] = self.rng.random((k, self.prior.channels))  # any point of the gait's cycle
         self.command[ids] = self._nominal_command(ids)
+        if self.student is not None:
+            self.extero_noise.reset(ids)
         self._new_goals(ids)
 
     def _nominal_command(self, ids: np.ndarray) -> np.ndarray:
@@ -234,4 +273,16 @@ class HighLevelEnv(VecEnv):
             "leg_contact": np.concatenate([s["thigh_contact"], s["shank_contact"]], -1).astype(np.float64),
             "friction": self.friction[:, None], "payload": self.payload[:, None], "push": self.last_push})
         t = torch.from_numpy(obs)
-        return TensorDict({"policy": t, "critic": t}, batch_size=[self.num_envs])
+        if self.student is None:
+            return TensorDict({"policy": t, "critic": t}, batch_size=[self.num_envs])
+        n, noise, rng = self.num_envs, self.student.proprio_noise, self.rng
+        proprio = {"base_lin_vel": base["lin_vel"], "base_ang_vel": base["ang_vel"], "projected_gravity": base["gravity"],
+                   "joint_pos": s["joint_pos"] - R.DEFAULT_Q, "joint_vel": s["joint_vel"]}
+        noisy = {k: v + rng.uniform(-noise[k], noise[k], v.shape) for k, v in proprio.items()}
+        noisy_scan = self.extero_noise.foot_scans(scan.reshape(n, 4, -1)).reshape(n, -1)
+        student = self.student_layout.build({
+            **noisy, "last_action": self.action, "goal": goal_b, "velocity_command": self.velocity_command[:, None],
+            "foot_scan": np.clip(noisy_scan, -1.0, 1.0), "sparse_lidar": self.extero_noise.sparse_ranges(sparse, self.cone.max_range),
+            "latent": latent})
+        return TensorDict({"teacher": t, "student": torch.from_numpy(student),
+                           "nominal": torch.from_numpy(self.nominal.command().astype(np.float32))}, batch_size=[n])

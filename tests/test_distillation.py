@@ -1,0 +1,138 @@
+"""Distillation of the teacher into the student: the teacher's actions turned into the student's
+form run the very same robot, the loss takes the phase the short way round, the exported student
+is the trained rsl-rl model, and the runtime student feeds itself its last latent command."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from anymal_prior_policy.latent import LatentParams
+from anymal_prior_policy.observations import student_policy
+from anymal_prior_policy.runtime import LowLevel, Student
+from anymal_prior_training import config as cfgmod
+from anymal_prior_training import student as S
+from anymal_prior_training.distillation import action_scale, latent_loss
+from anymal_prior_training.envs.frozen_prior import FrozenPrior
+from anymal_prior_training.envs.highlevel_env import HighLevelEnv, absolute_action
+from anymal_prior_training.highlevel import REPO
+from anymal_prior_training.models.student import StudentPolicy
+
+PRIOR = REPO / "training" / "artifacts" / "lowlevel"
+TEACHER = REPO / "training" / "artifacts" / "highlevel_wip" / "checkpoint.pt"
+
+
+@pytest.fixture(scope="module")
+def prior():
+    return FrozenPrior(PRIOR)
+
+
+def _cfg(num_envs=4):
+    cfg = S.load_config(cfgmod.CONFIG_DIR / "student.yaml", num_envs=num_envs)
+    cfg["teacher"]["env"].update({"terrain": "flat", "push_interval_s": 0.0, "payload_range": [0.0, 0.0]})
+    return cfg
+
+
+def test_absolute_action_is_the_same_in_numpy_and_torch(prior):
+    rng = np.random.default_rng(0)
+    a, nom = rng.normal(size=(5, 28)), rng.normal(size=(5, 16))
+    want = absolute_action(a, nom, prior.fab_std, 0.05, 0.2)
+    got = absolute_action(torch.tensor(a), torch.tensor(nom), torch.tensor(prior.fab_std), 0.05, 0.2)
+    np.testing.assert_allclose(got.numpy(), want, atol=1e-12)
+    np.testing.assert_allclose(want[:, 16:], 0.2 * a[:, 16:])
+    np.testing.assert_allclose(want[:, 0:16:4], nom[:, 0:16:4] + 0.05 * a[:, 0:16:4])
+
+
+def test_the_teachers_action_in_student_form_moves_the_robot_the_same(prior):
+    cfg = _cfg()
+    teacher_env = HighLevelEnv(cfg["teacher"], prior, seed=4)
+    student_env = S.make_env(cfg, seed=4)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        nominal = student_env.get_observations()["nominal"].numpy().astype(np.float64)
+        np.testing.assert_allclose(nominal, teacher_env.nominal.command(), atol=1e-6)
+        a = rng.normal(0, 0.5, (4, 28))
+        teacher_env.step(torch.tensor(a, dtype=torch.float32))
+        student_env.step(torch.tensor(absolute_action(a, nominal, prior.fab_std, 0.05, 0.2), dtype=torch.float32))
+        np.testing.assert_allclose(student_env.command, teacher_env.command, atol=1e-5)
+        np.testing.assert_allclose(student_env.state["qpos"], teacher_env.state["qpos"], atol=1e-4)
+    obs = student_env.get_observations()
+    assert set(obs.keys()) == {"teacher", "student", "nominal"}
+    layout = student_policy(208, 288, prior.channels)
+    assert obs["student"].shape == (4, layout.size)
+    clean = obs["teacher"][:, : layout.size].numpy()
+    noisy = obs["student"].numpy()
+    sl = layout.slices()
+    assert not np.allclose(noisy[:, sl["joint_vel"]], clean[:, sl["joint_vel"]])  # the student's is noisy
+    np.testing.assert_array_equal(noisy[:, sl["goal"]], clean[:, sl["goal"]])      # the goal is not
+    np.testing.assert_array_equal(noisy[:, sl["latent"]], clean[:, sl["latent"]])  # nor its own last command
+
+
+def test_the_loss_takes_the_phase_the_short_way_round(prior):
+    scale = action_scale(prior.fab_std.tolist(), 0.05, 0.2)
+    t = torch.zeros(1, 28)
+    near = t.clone()
+    near[0, 0] = 0.99  # phase of channel 0: 0.01 cycles from 0 the short way
+    far = t.clone()
+    far[0, 0] = 0.5
+    assert latent_loss(near, t, scale).item() == pytest.approx((0.01 / 0.05) ** 2 / 28, rel=1e-4)
+    assert latent_loss(far, t, scale).item() == pytest.approx((0.5 / 0.05) ** 2 / 28, rel=1e-4)
+    f = t.clone()
+    f[0, 1] = prior.fab_std[0, 0]  # one dataset std of channel 0's frequency
+    assert latent_loss(f, t, scale).item() == pytest.approx(1 / 28, rel=1e-4)
+    r = t.clone()
+    r[0, 20] = 0.2  # one unit of the teacher's residual action
+    assert latent_loss(r, t, scale).item() == pytest.approx(1 / 28, rel=1e-4)
+
+
+def test_distillation_runs_and_the_export_is_the_trained_student(prior, tmp_path):
+    from anymal_prior_training.checkpoints import load_checkpoint
+
+    cfg = _cfg(num_envs=4)
+    cfg["student"].update(num_steps_per_env=15, num_learning_epochs=1, save_interval=1)
+    env = S.make_env(cfg, seed=0)
+    runner = S.make_runner(cfg, env, str(tmp_path / "run"))
+    runner.load(str(TEACHER))
+    teacher_ck = load_checkpoint(TEACHER)
+    for k, v in teacher_ck["actor_state_dict"].items():  # the PPO actor's weights, as they are
+        torch.testing.assert_close(runner.alg.teacher.state_dict()[k], v)
+    before = {k: v.clone() for k, v in runner.alg.student.state_dict().items()}
+    runner.learn(2)
+    after = runner.alg.student.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before if "rnn" in k or "mlp" in k)
+    ck_path = tmp_path / "run" / "model_1.pt"
+    model = S.load_student(ck_path, cfg, env)
+    # the exported module is the rsl-rl student, step by step with its hidden state
+    rsl = runner.alg.student
+    rsl.eval()
+    rsl.reset()
+    h = model.initial_state(2)
+    obs = torch.randn(6, 2, model.obs_dim)
+    with torch.no_grad():
+        for k in range(6):
+            want = rsl(TensorDict({"student": obs[k]}, batch_size=[2]))
+            got, h = model(obs[k], h)
+            torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5)
+    m = S.export(model, PRIOR, tmp_path / "student", trained="test", start_motion="walk_forward")
+    assert m["start_motion"] == "synthetic_walk_forward_vx+0.58_vy+0.00_wz+0.00"
+    ll = LowLevel(PRIOR)
+    st = Student(tmp_path / "student", ll, 208, 288)
+    np.testing.assert_allclose(st.last_command, ll.motions[ll.motion_index(m["start_motion"])]["start_latent"])
+    values = {"base_lin_vel": np.zeros(3), "base_ang_vel": np.zeros(3), "projected_gravity": np.array([0, 0, -1.0]),
+              "joint_pos": np.zeros(12), "joint_vel": np.zeros(12), "last_action": np.zeros(12), "goal": np.array([2.0, 0.0]),
+              "velocity_command": np.array([1.0]), "foot_scan": np.zeros(208), "sparse_lidar": np.full(288, 10.0)}
+    cmd, res = st.act(values)
+    np.testing.assert_array_equal(st.last_command, cmd)  # observed next tick
+    # the runtime's observation is the training layout with the latent of the command it ran last
+    latent = LatentParams.from_command(cmd, ll.channels).observation(ll.fab_mean, ll.fab_std)
+    obs2 = st.layout.build({**{k: np.asarray(v)[None] for k, v in values.items()}, "latent": latent[None]})
+    h_before = st.h.copy()
+    cmd2, _ = st.act(values)
+    a2, _ = model(torch.from_numpy(obs2), torch.from_numpy(h_before))
+    np.testing.assert_allclose(cmd2, a2[0, :16].detach().numpy(), atol=1e-4)
+    st.reset()
+    assert np.abs(st.h).sum() == 0 and np.array_equal(st.last_command, st.start_command)
+    manifest = json.loads((tmp_path / "student" / "manifest.json").read_text())
+    assert [t["name"] for t in manifest["observation"]][-1] == "latent"
