@@ -136,3 +136,8 @@ def test_distillation_runs_and_the_export_is_the_trained_student(prior, tmp_path
     assert np.abs(st.h).sum() == 0 and np.array_equal(st.last_command, st.start_command)
     manifest = json.loads((tmp_path / "student" / "manifest.json").read_text())
     assert [t["name"] for t in manifest["observation"]][-1] == "latent"
+    # the evaluation runs the same student on noisy observations
+    from anymal_prior_training.eval_highlevel import evaluate
+
+    row = evaluate(ck_path, cfgmod.CONFIG_DIR / "student.yaml", "flat", 2, 4.5, 0.5, 0.5, student=True)
+    assert row["trials"] == 2 and row["falls"] == 0 and 4.0 < row["final_distance_m"]["mean"] < 5.0  # 0.5 s: still far

@@ -1,6 +1,10 @@
-"""Goal reaching of a high-level teacher checkpoint, per terrain type (the paper's protocol, scaled).
+"""Goal reaching of a high-level teacher or student checkpoint, per terrain type (the paper's protocol, scaled).
 
   python -m anymal_prior_training.eval_highlevel --checkpoint runs/highlevel/a/model_500.pt --out runs/highlevel/a/eval [--trials 32]
+  python -m anymal_prior_training.eval_highlevel --student --checkpoint runs/student/a/model_300.pt --out runs/student/a/eval
+
+A student (a distillation checkpoint, ``--student``) sees what it was distilled on: noisy
+proprioception and exteroception (``configs/student.yaml``), as the paper evaluates its student.
 
 The paper runs 100 trials per terrain type with the goal 5 m from the start in a random direction.
 Here each trial starts at the centre of the terrain's 10 m tile (random heading) with the goal
@@ -28,22 +32,37 @@ TERRAINS = ("stairs_up", "stairs_down", "slope_up", "slope_down", "boxes", "boxe
 
 
 def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trials: int, distance: float,
-             seconds: float, radius: float, seed: int = 0) -> dict:
-    from rsl_rl.runners import OnPolicyRunner
+             seconds: float, radius: float, seed: int = 0, student: bool = False) -> dict:
+    protocol = dict(terrain=terrain, spawn_jitter=0.0, goal_distance=[distance, distance], goal_interval_s=seconds,
+                    episode_length_s=seconds + 1.0, push_interval_s=0.0)
+    if student:
+        from . import student as S
 
-    cfg = load_config(config, trials)
-    cfg["env"].update(terrain=terrain, spawn_jitter=0.0, goal_distance=[distance, distance], goal_interval_s=seconds,
-                      episode_length_s=seconds + 1.0, push_interval_s=0.0)
-    env = make_env(cfg, seed)
-    runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
-    runner.load(str(checkpoint), load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False})
-    policy = runner.get_inference_policy()
+        cfg = S.load_config(config, trials)
+        cfg["teacher"]["env"].update(protocol)
+        env = S.make_env(cfg, seed)
+        model = S.load_student(checkpoint, cfg, env).eval()
+        h = model.initial_state(trials)
+
+        def act(obs):
+            nonlocal h
+            a, h = model(obs["student"], h)
+            return a
+    else:
+        from rsl_rl.runners import OnPolicyRunner
+
+        cfg = load_config(config, trials)
+        cfg["env"].update(protocol)
+        env = make_env(cfg, seed)
+        runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+        runner.load(str(checkpoint), load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False})
+        act = runner.get_inference_policy()
     obs = env.get_observations()
     fallen = np.zeros(trials, dtype=bool)
     steps = int(round(seconds / env.dt))
     with torch.no_grad():
         for _ in range(steps - 1):
-            obs, _, done, extras = env.step(policy(obs))
+            obs, _, done, extras = env.step(act(obs))
             fallen |= done.numpy() & ~extras["time_outs"].numpy()
     # the distance at the end of the goal's interval, before the environment gives a new goal
     final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
@@ -56,7 +75,8 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", required=True)
-    ap.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "highlevel_run.yaml"))
+    ap.add_argument("--config", default=None, help="default: configs/highlevel_run.yaml, or configs/student.yaml with --student")
+    ap.add_argument("--student", action="store_true", help="the checkpoint is a distillation checkpoint")
     ap.add_argument("--out", required=True)
     ap.add_argument("--terrains", nargs="+", default=list(TERRAINS))
     ap.add_argument("--trials", type=int, default=32)
@@ -68,8 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.config is None:
+        args.config = str(cfgmod.CONFIG_DIR / ("student.yaml" if args.student else "highlevel_run.yaml"))
     rows = [evaluate(pathlib.Path(args.checkpoint), pathlib.Path(args.config), t, args.trials, args.distance,
-                     args.seconds, args.radius) for t in args.terrains]
+                     args.seconds, args.radius, student=args.student) for t in args.terrains]
     (out / "metrics.json").write_text(json.dumps({"checkpoint": args.checkpoint, "protocol": vars(args), "terrains": rows}, indent=1))
     print(f"{'terrain':16s} {'success':>9s} {'falls':>6s} {'final distance, mean [m]':>26s}")
     for r in rows:
