@@ -30,11 +30,17 @@ def test_bag_holds_every_topic_and_deserialises(recorded):
         assert {"/clock", "/joint_states", "/imu/data", "/odom", "/lidar/points", "/elevation_map",
                 "/foot_contacts"} <= set(by_topic)
         store = typestore_for([c.msgtype for c in reader.connections])
-        # ~100 joint states in 2 s at 50 Hz; the first few may go by before discovery completes
-        assert 70 <= by_topic["/joint_states"].msgcount <= 101
+        # 100 joint states in 2 s at 50 Hz; those before the recorder's discovery of the bridge
+        # (seconds on a loaded machine) go by unrecorded, but from the first recorded one on none
+        # is missing, up to the bridge's last
+        stamps = []
         for conn, _, raw in reader.messages(connections=[by_topic["/joint_states"]]):
             js = store.deserialize_cdr(raw, conn.msgtype)
             assert list(js.name) == list(R.JOINT_NAMES)
+            stamps.append(js.header.stamp.sec + 1e-9 * js.header.stamp.nanosec)
+        assert len(stamps) >= 5, stamps
+        np.testing.assert_allclose(np.diff(stamps), 0.02, atol=1e-6)
+        assert stamps[-1] == pytest.approx(2.0, abs=0.021)
         for conn, _, raw in reader.messages(connections=[by_topic["/elevation_map"]]):
             em = store.deserialize_cdr(raw, conn.msgtype)
             assert em.heights.shape == (em.size_x * em.size_y,) and np.isfinite(em.heights).all()
