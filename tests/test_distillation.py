@@ -54,10 +54,22 @@ def test_the_teachers_action_in_student_form_moves_the_robot_the_same(prior):
         nominal = student_env.get_observations()["nominal"].numpy().astype(np.float64)
         np.testing.assert_allclose(nominal, teacher_env.nominal.command(), atol=1e-6)
         a = rng.normal(0, 0.5, (4, 28))
+        a[:, 0:16:4] = 0.0  # no phase shift: the two nominals stay one (below, with one they part)
         teacher_env.step(torch.tensor(a, dtype=torch.float32))
         student_env.step(torch.tensor(absolute_action(a, nominal, prior.fab_std, 0.05, 0.2), dtype=torch.float32))
         np.testing.assert_allclose(student_env.command, teacher_env.command, atol=1e-5)
         np.testing.assert_allclose(student_env.state["qpos"], teacher_env.state["qpos"], atol=1e-4)
+    # a phase shift: the student's nominal goes on from the phase it ran, the teacher's runs free
+    nominal = student_env.get_observations()["nominal"].numpy().astype(np.float64)
+    a = np.zeros((4, 28))
+    a[:, 0:16:4] = 2.0  # 0.1 cycles
+    full = absolute_action(a, nominal, prior.fab_std, 0.05, 0.2)
+    ran = full[:, :16]
+    student_env.step(torch.tensor(full, dtype=torch.float32))
+    teacher_env.step(torch.tensor(a, dtype=torch.float32))
+    f = nominal[:, 1:16:4]
+    np.testing.assert_allclose(student_env.nominal.phase, (ran[:, 0:16:4] + f * student_env.dt) % 1.0, atol=1e-6)
+    np.testing.assert_allclose(teacher_env.nominal.phase, (nominal[:, 0:16:4] + f * teacher_env.dt) % 1.0, atol=1e-6)
     obs = student_env.get_observations()
     assert set(obs.keys()) == {"teacher", "student", "nominal"}
     layout = student_policy(208, 288, prior.channels)

@@ -78,7 +78,13 @@ class HighLevelEnv(VecEnv):
     """``student``: distillation's form. Observation groups ``teacher`` (the teacher's, noiseless),
     ``student`` (``student_policy`` with noise) and ``nominal`` (the nominal latent command, which
     turns the teacher's actions into the student's); actions in the student's form (absolute latent
-    command, residual in the prior's units), the form the policy node runs."""
+    command, residual in the prior's units), the form the policy node runs.
+
+    In that form the nominal's phase goes on from the phase the student ran, not on its own: the
+    teacher's phase is a small shift from the nominal, and the student sees only its own last
+    latent; were the nominal left to run free, a student a little off in phase would be taught to
+    jump back to a phase it cannot observe. (The teacher itself, in training, saw the nominal only
+    through its own last latent, a shift of at most a few hundredths of a cycle away.)"""
 
     def __init__(self, cfg: dict, prior: FrozenPrior, backend: PhysicsBackend | None = None, seed: int = 0,
                  student: StudentObservation | None = None):
@@ -155,6 +161,8 @@ class HighLevelEnv(VecEnv):
             "joint_pos": s0["joint_pos"] - R.DEFAULT_Q, "joint_vel": s0["joint_vel"], "last_action": self.action}, latent)
         self.last_action, self.action = self.action, self.low_action + self.residual
         self.backend.step(R.DEFAULT_Q + self.actuation.action_scale * self.action, self.timing.decimation)
+        if self.student is not None:  # the nominal's phase goes on from the phase the student ran (see class doc)
+            self.nominal.phase = latent.phase.copy()
         self.nominal = propagate(self.nominal, self.dt)
         self.state = s = self.backend.read()
         self.episode_length_buf += 1
