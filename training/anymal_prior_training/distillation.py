@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import torch
 from rsl_rl.algorithms import Distillation
-from rsl_rl.models import MLPModel
+from rsl_rl.models import MLPModel, RNNModel
 
 from .envs.highlevel_env import LATENT_SIZE, RESIDUAL_SIZE, absolute_action
 
@@ -30,6 +30,30 @@ class TeacherInStudentUnits(MLPModel):
     def forward(self, obs, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
         rel = super().forward(obs).clamp(-self.clip_actions, self.clip_actions)  # the mean, as the env clips
         return absolute_action(rel, obs["nominal"], self.fab_std, self.phase_scale, self.residual_scale)
+
+
+def last_phase(obs: torch.Tensor, latent_start: int, channels: int) -> torch.Tensor:
+    """[N, C] cycles: the phase of the latent last run, from its (sin, cos) in the observation."""
+    x = obs[:, latent_start:latent_start + 5 * channels].reshape(-1, channels, 5)
+    return torch.atan2(x[..., 0], x[..., 1]) / (2 * torch.pi)
+
+
+class StudentRNN(RNNModel):
+    """rsl-rl's GRU model whose phase outputs are shifts from the phase the student ran last (which
+    it observes): an absolute phase is the angle of a (sin, cos) pair, which a network can only
+    approximate with a jump somewhere round the cycle, where the shift is a small smooth number.
+    ``models.student.StudentPolicy`` exports the same function."""
+
+    def __init__(self, obs, obs_groups, obs_set, output_dim, *, latent_start: int, channels: int, **kwargs) -> None:
+        super().__init__(obs, obs_groups, obs_set, output_dim, **kwargs)
+        self.latent_start, self.channels = latent_start, channels
+
+    def forward(self, obs, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
+        out = super().forward(obs, masks, hidden_state, stochastic_output)
+        raw = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
+        shift = torch.zeros_like(out)
+        shift[..., 0:4 * self.channels:4] = last_phase(raw, self.latent_start, self.channels)
+        return out + shift
 
 
 def action_scale(fab_std, phase_scale: float, residual_scale: float) -> torch.Tensor:
@@ -54,7 +78,7 @@ class LatentDistillation(Distillation):
         self.loss_fn = lambda pred, target: latent_loss(pred, target, scale)
 
 
-def distillation_config(cfg: dict, fab_std: list) -> dict:
+def distillation_config(cfg: dict, fab_std: list, latent_start: int) -> dict:
     """rsl-rl's runner configuration from our student config (``configs/student.yaml``) and the
     teacher's (``configs/highlevel_run.yaml``)."""
     s, t, e = cfg["student"], cfg["teacher"]["ppo"], cfg["teacher"]["env"]
@@ -66,7 +90,8 @@ def distillation_config(cfg: dict, fab_std: list) -> dict:
         "algorithm": {"class_name": f"{__name__}:LatentDistillation", "num_learning_epochs": s["num_learning_epochs"],
                       "gradient_length": s["gradient_length"], "learning_rate": s["learning_rate"],
                       "max_grad_norm": s["max_grad_norm"], **units},
-        "student": {"class_name": "RNNModel", "hidden_dims": s["head_dims"], "activation": "elu",
+        "student": {"class_name": f"{__name__}:StudentRNN", "latent_start": latent_start, "channels": len(fab_std[0]),
+                    "hidden_dims": s["head_dims"], "activation": "elu",
                     "obs_normalization": True, "rnn_type": "gru", "rnn_hidden_dim": s["gru_hidden"],
                     "rnn_num_layers": s["gru_layers"],
                     # rsl-rl's runner logs the policy's std: a fixed Gaussian, the rollout's exploration

@@ -77,7 +77,9 @@ def make_runner(cfg: dict, env, log_dir: str | None):
 
     from .distillation import distillation_config
 
-    return DistillationRunner(env, distillation_config(cfg, env.prior.fab_std.tolist()), log_dir=log_dir, device="cpu")
+    latent_start = env.student_layout.slices()["latent"].start
+    return DistillationRunner(env, distillation_config(cfg, env.prior.fab_std.tolist(), latent_start),
+                              log_dir=log_dir, device="cpu")
 
 
 def export(model: StudentPolicy, lowlevel: pathlib.Path, out: pathlib.Path, trained: str,

@@ -19,8 +19,12 @@ from torch import nn
 
 class StudentPolicy(nn.Module):
     def __init__(self, obs_dim: int, action_dim: int = 28, hidden: int = 64, layers: int = 1,
-                 head: tuple[int, ...] = (256, 128), eps: float = 1e-2):
+                 head: tuple[int, ...] = (256, 128), eps: float = 1e-2, latent_start: int | None = None,
+                 channels: int = 4):
         super().__init__()
+        # phase outputs are shifts from the phase last run, read from the observation's latent
+        # (distillation.StudentRNN); None: absolute (an untrained student, exported for plumbing)
+        self.latent_start, self.channels = latent_start, channels
         self.obs_dim, self.action_dim, self.hidden, self.layers = obs_dim, action_dim, hidden, layers
         self.register_buffer("obs_mean", torch.zeros(obs_dim))
         self.register_buffer("obs_std", torch.ones(obs_dim))
@@ -38,7 +42,8 @@ class StudentPolicy(nn.Module):
         if model.distribution is not None and model.distribution.input_dim != model.mlp[-1].out_features:
             raise ValueError("expected the MLP's output to be the action (no output distribution or a Gaussian)")
         head = tuple(m.out_features for m in model.mlp if isinstance(m, nn.Linear))[:-1]
-        out = cls(gru.input_size, model.mlp[-1].out_features, gru.hidden_size, gru.num_layers, head)
+        out = cls(gru.input_size, model.mlp[-1].out_features, gru.hidden_size, gru.num_layers, head,
+                  latent_start=getattr(model, "latent_start", None), channels=getattr(model, "channels", 4))
         if model.obs_normalization:
             out.obs_mean.copy_(model.obs_normalizer._mean[0])
             out.obs_std.copy_(model.obs_normalizer._std[0])
@@ -55,7 +60,15 @@ class StudentPolicy(nn.Module):
     def forward(self, obs: torch.Tensor, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """obs [B, D], h [layers, B, H] -> (action [B, A], h')."""
         belief, h_next = self.gru(((obs - self.obs_mean) / (self.obs_std + self.eps))[None], h)
-        return self.head(belief[0]), h_next
+        out = self.head(belief[0])
+        if self.latent_start is not None:
+            c = self.channels
+            x = obs[:, self.latent_start:self.latent_start + 5 * c].reshape(-1, c, 5)
+            phase = torch.atan2(x[..., 0], x[..., 1]) / (2 * torch.pi)  # [B, C] cycles
+            lat = out[:, :4 * c].reshape(-1, c, 4)
+            lat = torch.cat([lat[..., :1] + phase[..., None], lat[..., 1:]], -1).reshape(-1, 4 * c)
+            out = torch.cat([lat, out[:, 4 * c:]], -1)
+        return out, h_next
 
 
 def export_onnx(model: StudentPolicy, path: str) -> None:
