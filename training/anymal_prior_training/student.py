@@ -172,8 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     runner = make_runner(cfg, env, str(out))
     # rsl-rl's load unpickles: each file is first checked to load as weights only
     if args.resume:
-        load_checkpoint(args.resume, ("student_state_dict", "teacher_state_dict"))
-        runner.load(args.resume)
+        ck = load_checkpoint(args.resume, ("student_state_dict", "teacher_state_dict"))
+        slim = "optimizer_state_dict" not in ck  # a shipped weights-only checkpoint: a fresh optimizer
+        runner.load(args.resume, load_cfg={"student": True, "teacher": True, "optimizer": not slim, "iteration": True})
     else:
         load_checkpoint(args.teacher, ("actor_state_dict",))
         runner.load(args.teacher)  # a PPO checkpoint: rsl-rl loads its actor as the teacher, nothing else
