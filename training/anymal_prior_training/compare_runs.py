@@ -1,14 +1,18 @@
 """Return against wall time for training runs, from rsl-rl's printed log (what decides PPO settings here).
 
   python -m anymal_prior_training.compare_runs runs/lowlevel/steer_e5.log runs/lowlevel/steer_e2.log --out plot.png
+  python -m anymal_prior_training.compare_runs training/artifacts/student_wip/logs/s14c.log.gz --windows 0:50 1500:1600
 
 Prints, per run, iterations done, mean collection and learning time per iteration, and the mean
 reward and episode length reached at the same wall time as the shortest run; plots both curves.
+``--windows A:B``: the mean reward (and, for distillation, behaviour loss) over logged iterations
+A to B-1 of each run. Logs may be gzipped.
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import pathlib
 import re
 import sys
@@ -22,12 +26,14 @@ import numpy as np  # noqa: E402
 FIELDS = {"reward": r"Mean reward:\s+(-?[\d.]+)", "length": r"Mean episode length:\s+([\d.]+)",
           "collection": r"Collection time:\s+([\d.]+)s", "learning": r"Learning time:\s+([\d.]+)s",
           "elapsed": r"Time elapsed:\s+(\d+):(\d+):(\d+)"}
+OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)"}  # distillation's; NaN where absent
 
 
 def parse(path: pathlib.Path) -> dict[str, np.ndarray]:
-    text = path.read_text(errors="replace")
+    raw = gzip.decompress(path.read_bytes()) if path.suffix == ".gz" else path.read_bytes()
+    text = raw.decode(errors="replace")
     blocks = text.split("Learning iteration")[1:]
-    out: dict[str, list] = {k: [] for k in FIELDS}
+    out: dict[str, list] = {k: [] for k in (*FIELDS, *OPTIONAL)}
     for b in blocks:
         vals = {}
         for k, rx in FIELDS.items():
@@ -36,6 +42,9 @@ def parse(path: pathlib.Path) -> dict[str, np.ndarray]:
                 break
             vals[k] = (int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3))) if k == "elapsed" else float(m.group(1))
         else:
+            for k, rx in OPTIONAL.items():
+                m = re.search(rx, b)
+                vals[k] = float(m.group(1)) if m else float("nan")
             for k, v in vals.items():
                 out[k].append(v)
     return {k: np.array(v, dtype=float) for k, v in out.items()}
@@ -46,8 +55,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("logs", nargs="+")
     ap.add_argument("--out", default=None)
     ap.add_argument("--smooth", type=int, default=10)
+    ap.add_argument("--windows", nargs="*", default=[], metavar="A:B", help="logged iterations A..B-1")
     args = ap.parse_args(argv)
     runs = {pathlib.Path(p).stem: parse(pathlib.Path(p)) for p in args.logs}
+    for name, r in runs.items():
+        for w in args.windows:
+            a, b = (int(x) for x in w.split(":"))
+            if a >= len(r["reward"]):
+                continue
+            beh = r["behavior"][a:b]
+            extra = f", behaviour loss {np.nanmean(beh):.4f}" if np.isfinite(beh).any() else ""
+            print(f"{name} [{a}, {b}): mean reward {r['reward'][a:b].mean():.2f}{extra}")
     horizon = min(r["elapsed"][-1] for r in runs.values() if len(r["elapsed"]))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for name, r in runs.items():

@@ -17,6 +17,7 @@ from rsl_rl.algorithms import Distillation
 from rsl_rl.models import MLPModel, RNNModel
 
 from .envs.highlevel_env import LATENT_SIZE, RESIDUAL_SIZE, absolute_action
+from .models.student import with_last_phase
 
 
 class TeacherInStudentUnits(MLPModel):
@@ -32,17 +33,11 @@ class TeacherInStudentUnits(MLPModel):
         return absolute_action(rel, obs["nominal"], self.fab_std, self.phase_scale, self.residual_scale)
 
 
-def last_phase(obs: torch.Tensor, latent_start: int, channels: int) -> torch.Tensor:
-    """[N, C] cycles: the phase of the latent last run, from its (sin, cos) in the observation."""
-    x = obs[:, latent_start:latent_start + 5 * channels].reshape(-1, channels, 5)
-    return torch.atan2(x[..., 0], x[..., 1]) / (2 * torch.pi)
-
-
 class StudentRNN(RNNModel):
     """rsl-rl's GRU model whose phase outputs are shifts from the phase the student ran last (which
     it observes): an absolute phase is the angle of a (sin, cos) pair, which a network can only
     approximate with a jump somewhere round the cycle, where the shift is a small smooth number.
-    ``models.student.StudentPolicy`` exports the same function."""
+    ``models.student.StudentPolicy`` exports the same function (``with_last_phase``)."""
 
     def __init__(self, obs, obs_groups, obs_set, output_dim, *, latent_start: int, channels: int, **kwargs) -> None:
         super().__init__(obs, obs_groups, obs_set, output_dim, **kwargs)
@@ -51,9 +46,7 @@ class StudentRNN(RNNModel):
     def forward(self, obs, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
         out = super().forward(obs, masks, hidden_state, stochastic_output)
         raw = torch.cat([obs[g] for g in self.obs_groups], dim=-1)
-        shift = torch.zeros_like(out)
-        shift[..., 0:4 * self.channels:4] = last_phase(raw, self.latent_start, self.channels)
-        return out + shift
+        return with_last_phase(out, raw, self.latent_start, self.channels)
 
 
 def action_scale(fab_std, phase_scale: float, residual_scale: float) -> torch.Tensor:

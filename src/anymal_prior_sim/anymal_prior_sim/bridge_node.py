@@ -32,7 +32,7 @@ from . import robot as R
 from .commands import CommandError, CommandGate
 from .node_utils import ConfigError, ThrottledLog, declare_validated
 from .params import Spec
-from .ros_msgs import CloudSerializer, SerializedTemplate, to_seconds
+from .ros_msgs import CloudSerializer, SerializedTemplate, stamp, to_seconds
 from .sensors import ElevationMapSpec, LidarPattern
 from .simulator import SimConfig, Simulator
 from .terrain import TERRAIN_NAMES
@@ -143,7 +143,6 @@ class SimBridge(Node):
         self._fc = SerializedTemplate(fc, {"stamp": stamp_slot, "in_contact": (("in_contact",), "?"),
                                            "normal_force": (("normal_force",), "f4")})
         self._cloud = CloudSerializer(p["lidar_frame"])
-        spec = self.sim.config.elevation
         em = ElevationMap(resolution=spec.resolution, size_x=spec.cells, size_y=spec.cells,
                           heights=[0.0] * (spec.cells * spec.cells))
         em.header.frame_id = p["odom_frame"]
@@ -240,9 +239,9 @@ class SimBridge(Node):
             self.video.add(self.renderer.frame(self.sim.data))
 
     def _publish_state(self) -> None:
-        t = self.sim.time
+        st = stamp(self.sim.time)
         for tpl in (self._clock, self._js, self._od, self._imu, self._fc):
-            tpl.set_stamp(t)
+            tpl.set_stamp(st)
         self.pub_clock.publish(self._clock.serialized())
         js = self._js
         js["position"], js["velocity"], js["effort"] = self.sim.joint_state()

@@ -94,11 +94,11 @@ class SerializedTemplate:
 
     No CDR layout is assumed: each slot's bytes are found by serialising the message again with that
     field marked (twice, with different bytes) and taking the bytes that carry the marks, which must
-    be contiguous and exactly as many as the values. Sequences keep the length they have in ``msg``; strings are fixed at construction.
+    be contiguous and exactly as many as the values. Sequences keep the length they have in ``msg``;
+    strings are fixed at construction. ``msg`` is used up: its slot fields are zeroed.
     """
 
     def __init__(self, msg, slots: dict[str, tuple[Sequence[str], str]]) -> None:
-        self.msg_type = type(msg)
         dtypes = {name: np.dtype(dt) for name, (_, dt) in slots.items()}
         for name, (paths, _) in slots.items():
             for path in paths:
@@ -135,9 +135,10 @@ class SerializedTemplate:
     def __setitem__(self, name: str, values) -> None:
         self._views[name][...] = values
 
-    def set_stamp(self, t: float, name: str = "stamp") -> None:
-        """A builtin_interfaces/Time slot declared as ``'i4'`` over (sec, nanosec)."""
-        st = stamp(t)
+    def set_stamp(self, t: float | Time, name: str = "stamp") -> None:
+        """A builtin_interfaces/Time slot declared as ``'i4'`` over (sec, nanosec); ``t`` in seconds
+        or as a Time already converted (one conversion for several messages of a period)."""
+        st = t if isinstance(t, Time) else stamp(t)
         self._views[name][...] = (st.sec, st.nanosec)
 
     def serialized(self) -> bytes:
@@ -181,7 +182,7 @@ class CloudSerializer:
         if len(self._buf) < total:
             self._buf = bytearray(total + 64 * w)  # zeroed: the pad bytes stay zero for good
         buf = self._buf
-        buf[: self._at] = tpl.serialized()[: self._at]
+        buf[: self._at] = memoryview(tpl._buf)[: self._at]
         buf[self._at : self._at + 4] = (n * w).to_bytes(4, "little")
         off = self._at + 4
         if n:  # xyz as one 12-byte item a point: numpy's inner loop runs over points, not over 3

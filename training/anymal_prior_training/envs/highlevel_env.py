@@ -19,6 +19,8 @@ The joint action is the prior's action plus ``env.residual_scale`` x the residua
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from rsl_rl.env import VecEnv
@@ -34,8 +36,6 @@ from anymal_prior_sim.mjcf import build_model
 from anymal_prior_sim.params import ConfigError
 from anymal_prior_sim.raycast import TerrainRaycaster
 from anymal_prior_sim.terrain import generate
-
-from dataclasses import dataclass, field
 
 from .backend import MujocoBatchBackend, PhysicsBackend, base_frame, push
 from .frozen_prior import FrozenPrior
@@ -66,12 +66,11 @@ def absolute_action(action, nominal_command, fab_std, phase_scale: float, residu
 @dataclass(frozen=True)
 class StudentObservation:
     """What the student sees in distillation (``observations.student_policy``), with noise: uniform
-    noise on proprioception (per term, in its physical unit, Isaac Lab's usual magnitudes) and the
-    exteroception's noise and fault models (``ExteroNoise``)."""
+    noise on proprioception (half-width per term, in its physical unit) and the exteroception's
+    noise and fault models (``ExteroNoise``); the values are ``configs/student.yaml``'s."""
 
-    proprio_noise: dict = field(default_factory=lambda: {"base_lin_vel": 0.1, "base_ang_vel": 0.2,
-                                                         "projected_gravity": 0.05, "joint_pos": 0.01, "joint_vel": 1.5})
-    extero: ExteroNoiseConfig = field(default_factory=ExteroNoiseConfig)
+    proprio_noise: dict[str, float]
+    extero: ExteroNoiseConfig
 
 
 class HighLevelEnv(VecEnv):

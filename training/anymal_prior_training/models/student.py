@@ -17,6 +17,17 @@ from rsl_rl.modules import MLP
 from torch import nn
 
 
+def with_last_phase(out: torch.Tensor, obs: torch.Tensor, latent_start: int, channels: int) -> torch.Tensor:
+    """Actions [B, A] whose phase entries are shifts, made absolute by adding the phase of the latent
+    last run, the angle of its (sin, cos) in the raw observation (``LatentParams.observation``'s
+    layout: sin, cos, f, a, b per channel); cycles."""
+    x = obs[:, latent_start:latent_start + 5 * channels].reshape(-1, channels, 5)
+    phase = torch.atan2(x[..., 0], x[..., 1]) / (2 * torch.pi)  # [B, C]
+    lat = out[:, :4 * channels].reshape(-1, channels, 4)
+    lat = torch.cat([lat[..., :1] + phase[..., None], lat[..., 1:]], -1).reshape(-1, 4 * channels)
+    return torch.cat([lat, out[:, 4 * channels:]], -1)
+
+
 class StudentPolicy(nn.Module):
     def __init__(self, obs_dim: int, action_dim: int = 28, hidden: int = 64, layers: int = 1,
                  head: tuple[int, ...] = (256, 128), eps: float = 1e-2, latent_start: int | None = None,
@@ -62,12 +73,7 @@ class StudentPolicy(nn.Module):
         belief, h_next = self.gru(((obs - self.obs_mean) / (self.obs_std + self.eps))[None], h)
         out = self.head(belief[0])
         if self.latent_start is not None:
-            c = self.channels
-            x = obs[:, self.latent_start:self.latent_start + 5 * c].reshape(-1, c, 5)
-            phase = torch.atan2(x[..., 0], x[..., 1]) / (2 * torch.pi)  # [B, C] cycles
-            lat = out[:, :4 * c].reshape(-1, c, 4)
-            lat = torch.cat([lat[..., :1] + phase[..., None], lat[..., 1:]], -1).reshape(-1, 4 * c)
-            out = torch.cat([lat, out[:, 4 * c:]], -1)
+            out = with_last_phase(out, obs, self.latent_start, self.channels)
         return out, h_next
 
 
