@@ -55,6 +55,10 @@ SCHEMA: dict[str, Spec] = {
 }
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MAX_PENDING = 20
+# the sensor inputs (with /clock under use_sim_time): what a relay between the nodes remaps
+# (tests/benchmarks/fault_harness.py)
+JOINT_STATES, ODOM, FOOT_SCAN, SPARSE_LIDAR = "/joint_states", "/odom", "/perception/foot_scan", "/perception/sparse_lidar"
+SENSOR_INPUTS = (JOINT_STATES, ODOM, FOOT_SCAN, SPARSE_LIDAR)
 
 
 def default_lowlevel_path() -> str:
@@ -96,10 +100,10 @@ class PolicyNode(Node):
         self.last_tick_stamp, self.before_last_tick = float("nan"), None
         self.pub_targets = self.create_publisher(JointState, "/joint_targets", RELIABLE)
         self.pub_state = self.create_publisher(PolicyState, "/policy/state", RELIABLE)
-        self.create_subscription(JointState, "/joint_states", self._on_joints, RELIABLE)
-        self.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
-        self.create_subscription(FootHeightScan, "/perception/foot_scan", self._on_scan, RELIABLE)
-        self.create_subscription(SparseLidarScan, "/perception/sparse_lidar", self._on_sparse, RELIABLE)
+        self.create_subscription(JointState, JOINT_STATES, self._on_joints, RELIABLE)
+        self.create_subscription(Odometry, ODOM, self._on_odom, RELIABLE)
+        self.create_subscription(FootHeightScan, FOOT_SCAN, self._on_scan, RELIABLE)
+        self.create_subscription(SparseLidarScan, SPARSE_LIDAR, self._on_sparse, RELIABLE)
         self.create_subscription(PoseStamped, "/goal_pose", self._on_goal, RELIABLE)
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, RELIABLE)
         self.create_subscription(String, "/policy/motion", self._on_motion, RELIABLE)
