@@ -49,6 +49,27 @@ def stop(p: subprocess.Popen, timeout: float = 20.0) -> int:
     return p.returncode
 
 
+def stack_commands(out: pathlib.Path, lowlevel: str, student: str = "", mode: str = "realtime", terrain: str = "",
+                   video: bool = True, policy_ros_args: tuple[str, ...] = ()) -> dict[str, list[str]]:
+    """The demo's four processes as `ros2 run` command lines, in start order: the bag recorder
+    (into ``out/bag``), the bridge, perception and the policy (goal control with a student, else
+    motion control). ``terrain`` '' picks the demo's (mixed with a student, else flat);
+    ``policy_ros_args`` go after the policy's parameters (e.g. remappings ``-r a:=b``)."""
+    control = "goal" if student else "motion"
+    terrain = terrain or ("mixed" if student else "flat")
+    video_args = ["-p", f"video_path:={out / 'run.mp4'}", "-p", "video_fps:=10.0"] if video else []
+    policy = ["--ros-args", "-p", "use_sim_time:=true", "-p", f"lowlevel_path:={lowlevel}", "-p", f"control:={control}"]
+    if student:
+        policy += ["-p", f"student_path:={student}"]
+    return {
+        "record": [ros2_run_path("anymal_prior_sim", "record_bag"), str(out / "bag"), "--until-gone", "--discovery-timeout", "30"],
+        "bridge": [ros2_run_path("anymal_prior_sim", "bridge"), "--ros-args", "-p", f"mode:={mode}", "-p", f"terrain:={terrain}",
+                   *video_args, "-p", "use_sim_time:=false"],
+        "perception": [ros2_run_path("anymal_prior_policy", "perception"), "--ros-args", "-p", "use_sim_time:=true"],
+        "policy": [ros2_run_path("anymal_prior_policy", "policy"), *policy, *policy_ros_args],
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "outputs" / "demo"))
@@ -68,18 +89,8 @@ def main() -> int:
     if not student:
         print("[demo] no trained student ships yet: the policy walks in MOTION control (the low-level prior alone, "
               "steered by choosing library motions toward the goal) on the FLAT course")
-    procs = {}
-    procs["record"] = start([ros2_run_path("anymal_prior_sim", "record_bag"), str(out / "bag"), "--until-gone", "--discovery-timeout", "30"],
-                            out / "record.log", env)
-    procs["bridge"] = start([ros2_run_path("anymal_prior_sim", "bridge"), "--ros-args", "-p", f"mode:={args.mode}", "-p", f"terrain:={terrain}",
-                             "-p", f"video_path:={out / 'run.mp4'}", "-p", "video_fps:=10.0", "-p", "use_sim_time:=false"],
-                            out / "bridge.log", env)
-    procs["perception"] = start([ros2_run_path("anymal_prior_policy", "perception"), "--ros-args", "-p", "use_sim_time:=true"],
-                                out / "perception.log", env)
-    policy_args = ["--ros-args", "-p", "use_sim_time:=true", "-p", f"lowlevel_path:={args.lowlevel}", "-p", f"control:={control}"]
-    if student:
-        policy_args += ["-p", f"student_path:={student}"]
-    procs["policy"] = start([ros2_run_path("anymal_prior_policy", "policy"), *policy_args], out / "policy.log", env)
+    procs = {name: start(cmd, out / f"{name}.log", env)
+             for name, cmd in stack_commands(out, args.lowlevel, student, args.mode, terrain).items()}
     rclpy.init(domain_id=domain)
     node = rclpy.create_node("demo_monitor")
     odom, states, joints = [], [], []
