@@ -17,6 +17,8 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <!-- the real tf2_msgs on a stock install; this workspace's stand-in (src/tf2_msgs) where there is none -->
+  <exec_depend>tf2_msgs</exec_depend>
   <!-- pip-installed on a stock Jazzy machine (see README): mujoco, numpy, pyyaml, imageio, rosbags -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

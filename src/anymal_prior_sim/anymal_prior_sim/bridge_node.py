@@ -3,7 +3,10 @@
 Topics (frames per REP-105: odom -> base; stamps are simulation time, also published on /clock):
   pub /clock (rosgraph_msgs/Clock), /joint_states (sensor_msgs/JointState), /imu/data (sensor_msgs/Imu),
       /odom (nav_msgs/Odometry), /lidar/points (sensor_msgs/PointCloud2), /elevation_map
-      (anymal_prior_msgs/ElevationMap), /foot_contacts (anymal_prior_msgs/FootContacts)
+      (anymal_prior_msgs/ElevationMap), /foot_contacts (anymal_prior_msgs/FootContacts),
+      /tf (tf2_msgs/TFMessage: odom -> base and every joint, with each state), /tf_static (the feet and
+      the LiDAR and IMU mounts, once, transient local), /robot_description (std_msgs/String: URDF
+      generated from robot.py, transient local)
   sub /joint_targets (sensor_msgs/JointState: name + position only)
   srv /sim/reset (anymal_prior_msgs/ResetRobot), /sim/set_terrain (anymal_prior_msgs/SetTerrain)
 """
@@ -23,16 +26,18 @@ from anymal_prior_msgs.srv import ResetRobot, SetTerrain
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, PointCloud2
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 from . import robot as R
 from .commands import CommandError, CommandGate
 from .node_utils import ConfigError, ThrottledLog, declare_validated
 from .params import Spec
-from .ros_msgs import CloudSerializer, SerializedTemplate, stamp, to_seconds
+from .ros_msgs import CloudSerializer, SerializedTemplate, TfSerializer, stamp, to_seconds
 from .sensors import ElevationMapSpec, LidarPattern
 from .simulator import SimConfig, Simulator
 from .terrain import TERRAIN_NAMES
@@ -60,10 +65,14 @@ SCHEMA: dict[str, Spec] = {
     "base_frame": Spec(str),
     "lidar_frame": Spec(str),
     "imu_frame": Spec(str),
+    "publish_tf": Spec(bool),
 }
 
 _XYZW = [1, 2, 3, 0]  # geometry_msgs/Quaternion's field order, from MuJoCo's w, x, y, z
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# as tf2_ros' broadcasters and robot_state_publisher: /tf deep and volatile, the static ones latched
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def _period(control_rate: float, rate: float, key: str) -> int:
@@ -149,6 +158,8 @@ class SimBridge(Node):
         self._map = SerializedTemplate(em, {"stamp": stamp_slot, "center": (("center.x", "center.y"), "f8"),
                                             "heights": (("heights",), "f4")})
 
+        self._init_frames()
+
         self.video = None
         if p["video_path"]:
             from .render import SceneRenderer, VideoWriter
@@ -157,6 +168,29 @@ class SimBridge(Node):
         self.get_logger().info(
             f"{p['mode']} at {1.0 / timing.physics_dt:g} Hz physics / {control_rate:g} Hz control on "
             f"'{p['terrain']}' (difficulty {p['difficulty']:g}, seed {p['seed']}); joints {', '.join(R.JOINT_NAMES)}")
+
+    def _init_frames(self) -> None:
+        """/robot_description and /tf_static once (latched); the /tf template filled every state."""
+        from .urdf import urdf_xml
+
+        p = self.p
+        self.pub_description = self.create_publisher(String, "/robot_description", LATCHED)
+        self.pub_description.publish(String(data=urdf_xml(p["base_frame"], p["lidar_frame"], p["imu_frame"])))
+        self._tf = None
+        if not p["publish_tf"]:
+            return
+        moving, fixed = R.kinematic_tree(p["base_frame"], p["lidar_frame"], p["imu_frame"])
+        self.pub_tf = self.create_publisher(TFMessage, "/tf", TF_QOS)
+        self.pub_tf_static = self.create_publisher(TFMessage, "/tf_static", LATCHED)
+        static = TfSerializer([(j.parent, j.child) for j in fixed])
+        static.set_stamp(self.sim.time)
+        static.translations[...] = np.stack([j.origin for j in fixed])
+        self.pub_tf_static.publish(static.serialized())
+        # odom -> base, then the joints in JOINT_NAMES order: translations fixed but the base's
+        self._tf = TfSerializer([(p["odom_frame"], p["base_frame"])] + [(j.parent, j.child) for j in moving])
+        self._tf.translations[...] = np.stack([np.zeros(3)] + [j.origin for j in moving])
+        self._tf_base = self._tf.translation(0)
+        self._tf_rot = np.zeros((1 + len(moving), 4))
 
     # --- callbacks: convert and hand over --------------------------------------------------
     def _on_targets(self, msg: JointState) -> None:
@@ -244,13 +278,22 @@ class SimBridge(Node):
             tpl.set_stamp(st)
         self.pub_clock.publish(self._clock.serialized())
         js = self._js
-        js["position"], js["velocity"], js["effort"] = self.sim.joint_state()
+        q, js["velocity"], js["effort"] = self.sim.joint_state()
+        js["position"] = q
         self.pub_joints.publish(js.serialized())
         base = self.sim.base_state()
         od = self._od
         od["position"], od["quat_xyzw"] = base.position, base.quat_wxyz[_XYZW]
         od["lin_vel"], od["ang_vel"] = base.lin_vel_body, base.ang_vel_body
         self.pub_odom.publish(od.serialized())
+        if self._tf is not None:  # what /odom and /joint_states say, as frames
+            tf, rot = self._tf, self._tf_rot
+            tf.set_stamp(st)
+            self._tf_base[...] = base.position
+            rot[0] = base.quat_wxyz[_XYZW]
+            rot[1:] = R.joint_rotations_xyzw(q)
+            tf.rotations[...] = rot
+            self.pub_tf.publish(tf.serialized())
         imu = self._imu
         quat, imu["gyro"], imu["acc"] = self.sim.imu()
         imu["quat_xyzw"] = quat[_XYZW]

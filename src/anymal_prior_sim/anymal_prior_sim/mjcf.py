@@ -31,6 +31,9 @@ _ROBOT_GEOM = f'contype="1" conaffinity="0" group="{GROUP_ROBOT}"'
 _TERRAIN_GEOM = f'contype="0" conaffinity="1" group="{GROUP_TERRAIN}"'
 
 
+_COMPILER = '<compiler angle="radian" autolimits="true"/>'
+
+
 def _v(a) -> str:
     return " ".join(f"{float(x):.6g}" for x in a)
 
@@ -137,7 +140,7 @@ def scene_xml(terrain: Terrain, timing: R.Timing, actuation: R.Actuation) -> str
     body, act, sens = robot_xml(actuation)
     assets, world = _terrain_xml(terrain)
     return f"""<mujoco model="anymal_d_{terrain.name}">
-  <compiler angle="radian" autolimits="true"/>
+  {_COMPILER}
   <!-- noslip: without it the splayed stance creeps outward on soft contacts and the robot sinks
        from 0.55 m to 0.25 m in 10 s under default targets; +13% step cost (elliptic cones: +115%) -->
   <option timestep="{timing.physics_dt}" integrator="implicitfast" noslip_iterations="5"/>
@@ -159,6 +162,15 @@ def scene_xml(terrain: Terrain, timing: R.Timing, actuation: R.Actuation) -> str
   <actuator>{act}</actuator>
   <sensor>{sens}</sensor>
 </mujoco>"""
+
+
+def robot_model(actuation: R.Actuation | None = None) -> mujoco.MjModel:
+    """The robot alone (no terrain, no options), compiled from the same XML as in every scene: what
+    the URDF (``urdf.py``) reads its visuals, collisions and inertias from."""
+    body, act, sens = robot_xml(actuation or R.Actuation())
+    return mujoco.MjModel.from_xml_string(
+        f'<mujoco model="anymal_d">{_COMPILER}<worldbody>{body}</worldbody>'
+        f'<actuator>{act}</actuator><sensor>{sens}</sensor></mujoco>')
 
 
 def build_model(terrain: Terrain, timing: R.Timing | None = None, actuation: R.Actuation | None = None) -> mujoco.MjModel:

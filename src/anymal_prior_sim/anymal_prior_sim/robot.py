@@ -211,6 +211,61 @@ def foot_positions_base(q: np.ndarray) -> np.ndarray:
     return np.stack(feet, axis=-2)
 
 
+# --- the kinematic tree, for /tf and the URDF ------------------------------------------------
+# Link names are the MJCF's body (and FOOT site) names: base, <leg>_HIP, <leg>_THIGH, <leg>_SHANK,
+# <leg>_FOOT, and the sensor mounts lidar and imu. Each joint's child frame sits at the joint, with
+# the parent's axes at zero angle (URDF's convention, and MuJoCo's body frames).
+
+
+@dataclass(frozen=True)
+class TreeJoint:
+    """One joint of the tree: ``child`` in ``parent`` is at ``origin``, rotated about ``axis`` by the
+    joint angle (revolute), or not at all (``axis`` None: fixed)."""
+
+    name: str
+    parent: str
+    child: str
+    origin: np.ndarray
+    axis: np.ndarray | None = None
+
+
+def link_names(leg: str) -> tuple[str, str, str, str]:
+    """(hip, thigh, shank, foot) link names of one leg."""
+    return f"{leg}_HIP", f"{leg}_THIGH", f"{leg}_SHANK", f"{leg}_FOOT"
+
+
+_AXES = {"HAA": np.array([1.0, 0.0, 0.0]), "HFE": np.array([0.0, 1.0, 0.0]), "KFE": np.array([0.0, 1.0, 0.0])}
+
+
+def kinematic_tree(base: str = "base", lidar: str = "lidar", imu: str = "imu") -> tuple[list[TreeJoint], list[TreeJoint]]:
+    """(revolute joints in JOINT_NAMES order, fixed joints): the offsets of ``leg_offsets`` and the
+    sensor mounts, with the frame names given for base, LiDAR and IMU."""
+    moving, fixed = [], []
+    for leg in LEG_NAMES:
+        haa, hfe, kfe, foot = leg_offsets(leg)
+        hip, thigh, shank, foot_link = link_names(leg)
+        for jt, parent, child, origin in (("HAA", base, hip, haa), ("HFE", hip, thigh, hfe), ("KFE", thigh, shank, kfe)):
+            moving.append(TreeJoint(f"{leg}_{jt}", parent, child, origin, _AXES[jt]))
+        fixed.append(TreeJoint(f"{leg}_FOOT_FIXED", shank, foot_link, foot))
+    fixed += [TreeJoint("lidar_mount", base, lidar, LIDAR_IN_BASE), TreeJoint("imu_mount", base, imu, IMU_IN_BASE)]
+    assert [j.name for j in moving] == list(JOINT_NAMES)
+    return moving, fixed
+
+
+_JOINT_AXES = np.stack([_AXES[n.split("_")[1]] for n in JOINT_NAMES])  # [12, 3]
+
+
+def joint_rotations_xyzw(q: np.ndarray) -> np.ndarray:
+    """Each revolute joint's child in its parent: joint positions [..., 12] (JOINT_NAMES order) ->
+    unit quaternions [..., 12, 4] (x, y, z, w; geometry_msgs' order). The translations are the
+    joints' fixed ``origin``."""
+    half = 0.5 * np.asarray(q, dtype=np.float64)
+    out = np.empty(half.shape + (4,))
+    out[..., :3] = _JOINT_AXES * np.sin(half)[..., None]
+    out[..., 3] = np.cos(half)
+    return out
+
+
 def quat_wxyz_to_matrix(quat: np.ndarray) -> np.ndarray:
     """Unit quaternions [..., 4] (w, x, y, z; MuJoCo's order) -> rotation matrices [..., 3, 3]."""
     w, x, y, z = np.moveaxis(np.asarray(quat, dtype=np.float64), -1, 0)

@@ -64,13 +64,17 @@ def read_cloud_xyz(msg: PointCloud2) -> np.ndarray:
 _MARKS = (0x41, 0x5A)  # the bytes marked values are made of; the template's own values are all zero
 
 
+def _step(obj, part: str):
+    return obj[int(part)] if part.isdigit() else getattr(obj, part)  # "transforms.3.transform": an element
+
+
 def _get(msg, path: str):
-    return reduce(getattr, path.split("."), msg)
+    return reduce(_step, path.split("."), msg)
 
 
 def _set(msg, path: str, value) -> None:
     *head, last = path.split(".")
-    setattr(reduce(getattr, head, msg), last, value)
+    setattr(reduce(_step, head, msg), last, value)
 
 
 def _fill(old, dtype: np.dtype, byte: int):
@@ -143,6 +147,71 @@ class SerializedTemplate:
 
     def serialized(self) -> bytes:
         return bytes(self._buf)
+
+    def group(self, names: Sequence[str]) -> "SlotGroup":
+        """Several slots of one dtype as one array, filled with one numpy assignment (the slots of
+        the repeated elements of a sequence, e.g. every transform's rotation in a TFMessage)."""
+        return SlotGroup(self._buf, [self._views[n] for n in names])
+
+
+class SlotGroup:
+    """Slots of one dtype anywhere in a template's bytes, written together: ``values`` [n, k] go to
+    the n slots of k values each. Each slot's offset must be a whole number of items from the
+    first's (CDR aligns every primitive to its size, so those of one type are; checked)."""
+
+    def __init__(self, buf: bytearray, views: Sequence[np.ndarray]) -> None:
+        dt = views[0].dtype
+        if any(v.dtype != dt for v in views):
+            raise RuntimeError("SlotGroup: slots of different dtypes")
+        base = np.frombuffer(buf, np.uint8).__array_interface__["data"][0]
+        starts = [v.__array_interface__["data"][0] - base for v in views]
+        r = starts[0] % dt.itemsize
+        if any(s % dt.itemsize != r for s in starts):
+            raise RuntimeError("SlotGroup: slots not aligned to a common item grid")
+        self._flat = np.frombuffer(buf, dt, (len(buf) - r) // dt.itemsize, r)
+        self.index = np.concatenate([(s - r) // dt.itemsize + np.arange(v.size) for s, v in zip(starts, views)])
+        self.shape = (len(views), views[0].size)
+
+    def __setitem__(self, _: type(Ellipsis), values) -> None:
+        self._flat[self.index] = np.broadcast_to(values, self.shape).ravel()
+
+
+class TfSerializer:
+    """A tf2_msgs/TFMessage of fixed (parent, child) frame pairs, serialised once: per publication
+    one assignment each for the stamps, the rotations and (optionally) the translations."""
+
+    def __init__(self, frames: Sequence[tuple[str, str]]) -> None:
+        from geometry_msgs.msg import TransformStamped
+        from tf2_msgs.msg import TFMessage
+
+        msg = TFMessage()
+        for parent, child in frames:
+            t = TransformStamped(child_frame_id=child)
+            t.header.frame_id = parent
+            msg.transforms.append(t)
+        slots = {}
+        for k in range(len(frames)):
+            tf = f"transforms.{k}"
+            slots[f"stamp{k}"] = ((f"{tf}.header.stamp.sec", f"{tf}.header.stamp.nanosec"), "i4")
+            slots[f"xyz{k}"] = (tuple(f"{tf}.transform.translation.{c}" for c in "xyz"), "f8")
+            slots[f"xyzw{k}"] = (tuple(f"{tf}.transform.rotation.{c}" for c in "xyzw"), "f8")
+        self.n = len(frames)
+        self._tpl = SerializedTemplate(msg, slots)
+        self._stamps = self._tpl.group([f"stamp{k}" for k in range(self.n)])
+        self.translations = self._tpl.group([f"xyz{k}" for k in range(self.n)])  # [n, 3]
+        self.rotations = self._tpl.group([f"xyzw{k}" for k in range(self.n)])    # [n, 4] x, y, z, w
+        self.rotations[...] = (0.0, 0.0, 0.0, 1.0)
+
+    def set_stamp(self, t: float | Time) -> None:
+        st = t if isinstance(t, Time) else stamp(t)
+        self._stamps[...] = (st.sec, st.nanosec)
+
+    def translation(self, k: int) -> np.ndarray:
+        """Writable view of transform ``k``'s translation (x, y, z)."""
+        return self._tpl._views[f"xyz{k}"]
+
+    def serialized(self) -> bytes:
+        return self._tpl.serialized()
 
 
 _XYZ_VOID = np.dtype((np.void, 12))

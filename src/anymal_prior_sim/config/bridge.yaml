@@ -23,3 +23,4 @@ anymal_prior_sim_bridge:
     base_frame: base
     lidar_frame: lidar
     imu_frame: imu
+    publish_tf: true               # /tf (odom -> base and every joint, with each state) and /tf_static
