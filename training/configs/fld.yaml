@@ -1,5 +1,6 @@
-# FLD training. The first block is the paper's Table "Training Hyperparameters for FLD" and
-# Table "Network Architecture for FLD" line for line; the rest is ours.
+# FLD training, the paper as written: the first block is the paper's Table "Training Hyperparameters
+# for FLD" and Table "Network Architecture for FLD" line for line; the rest (data and schedule) is
+# ours. The shipped FLD deviates in segment length and hold-out: fld_steer_h101.yaml.
 step_time_s: 0.02            # Step Time Seconds
 latent_channels: 4           # Latent Channel
 propagation_horizon: 30      # Propagation Horizon

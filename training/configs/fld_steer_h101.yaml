@@ -1,8 +1,8 @@
-# FLD on the steerable library with a 101-frame (2.02 s) segment. Same as fld.yaml but for the
-# segment and the hold-out: every walk is a 0.74-0.99 Hz stride, and on a 51-frame (1.02 s) window
-# the encoder's FFT put every walk channel at the window's first bin (0.99-1.03 Hz), which left the
-# decoder 0.084 rad from the straight walk (README, "what the latent can say"). A window of 101 +
-# the 30-frame propagation horizon needs 131 frames of hold-out per 8-s clip: 0.35 of 400 = 140.
+# The shipped FLD (training/artifacts/fld_steer_h101): fld.yaml on the steerable library, with these
+# deviations, one line each with its measurement (docs/training.md, "FLD"):
+#  - segment_length 101 (paper 31): the walks stride at 0.74-0.99 Hz, below a 31-frame window's lowest FFT bin (1.61 Hz) and at a 51-frame one's (0.98 Hz); held-out walk joint RMSE 0.073 rad at 51 -> 0.052 at 101, latent floor of the straight walk 0.084 -> 0.052 rad.
+#  - holdout_fraction 0.35: a 101-frame window plus the 30-frame horizon needs 131 held-out frames of each 8 s clip (0.35 x 400 = 140).
+#  - epochs 60, window_stride 16: 1,777 s on the 2-core CPU (the data are periodic, so every 16th window start covers them).
 step_time_s: 0.02
 latent_channels: 4
 propagation_horizon: 30

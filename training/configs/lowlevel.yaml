@@ -1,10 +1,10 @@
-# Low-level imitation policy (the motion prior). Rewards: the paper's Table "Reward Equations for
-# Low-Level Policy" line for line (per-step reward = weight x term x dt, as in Isaac Gym);
-# PPO: the paper's Table "Training Hyperparameters for PPO". Environment values: public ANYmal configs.
-# This file is the paper as written; configs/lowlevel_run.yaml is what we train with (two terms
-# rescaled, see there and README for the numbers).
+# Low-level imitation policy (the motion prior), the paper as written. Rewards: the paper's Table
+# "Reward Equations for Low-Level Policy" line for line (per-step reward = weight x term x dt, as in
+# Isaac Gym); PPO: the paper's Table "Training Hyperparameters for PPO"; environment values: public
+# ANYmal configs. configs/lowlevel_run.yaml is what the shipped prior is trained with (its header
+# lists each deviation with its measurement; docs/training.md puts both tables side by side).
 env:
-  num_envs: 256                # the paper: 4096 on a GPU; see README for the CPU scale
+  num_envs: 256                # the paper: 4096 on a GPU (docs/training.md: the CPU scale)
   nthread: 2
   episode_length_s: 20.0
   clip_actions: 100.0
@@ -39,7 +39,7 @@ rewards:
   torques:            {weight: -2.0e-5}                # -2e-5 sum tau^2
   joint_acc:          {weight: -7.0e-5}                # -7e-5 sum qdd^2
   feet_acc:           {weight: -1.0e-4}                # -1e-4 sum |v_f,t - v_f,t-1|^2
-  contact_forces:     {weight: -0.005, threshold: 0.0} # -0.005 sum F^2 (see README: unworkable as written)
+  contact_forces:     {weight: -0.005, threshold: 0.0} # -0.005 sum F^2 (unworkable in our units: lowlevel_run.yaml)
 
 ppo:
   hidden_dims: [512, 256, 128]  # actor and critic MLP
