@@ -319,7 +319,7 @@ class SimBridge(Node):
         subs_seen = 0
         self.wall0, self.sim0 = time.monotonic(), self.sim.time
         pace_wall0, pace_sim0 = self.wall0, self.sim0
-        while rclpy.ok() and (duration <= 0 or self.sim.time < duration - 1e-9):
+        while rclpy.ok() and not STOP.is_set() and (duration <= 0 or self.sim.time < duration - 1e-9):
             if self.spin_error is not None:  # no callbacks run any more: stop, do not run on deaf
                 raise CallbackError(f"a callback raised {type(self.spin_error).__name__}: {self.spin_error}")
             if mode == "lockstep":
@@ -340,7 +340,7 @@ class SimBridge(Node):
             if mode == "realtime":
                 lag = (self.sim.time - pace_sim0) - (time.monotonic() - pace_wall0)
                 if lag > 0:
-                    time.sleep(lag)  # pacing to the wall clock
+                    STOP.wait(lag)  # pacing to the wall clock
                 # A controller that answers each state (targets stamped with it) gets its answer in
                 # before the world steps on, as on the robot: a period that ran long (the video frame,
                 # the LiDAR scan) left it no time, and stepping on would apply the target of the state
@@ -372,8 +372,17 @@ class CallbackError(RuntimeError):
     """A subscription or service callback raised: the bridge stops rather than run deaf."""
 
 
+STOP = threading.Event()  # set by the first Ctrl-C / SIGTERM: the main loop ends after its period
+
+
 def _interrupt(signum: int, frame) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+    # the loop ends between periods, so a period's messages go out whole: raising here stopped the
+    # bridge inside _publish_state, after /clock and before /joint_states of its last period (found
+    # by the fault harness, 2 stops in 10: that stamp's state was in no bag). A second signal stops
+    # it wherever it is.
+    if STOP.is_set():
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+    STOP.set()
 
 
 def main(args: list[str] | None = None) -> int:
