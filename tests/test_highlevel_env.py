@@ -61,7 +61,7 @@ def test_a_checkpoint_that_is_not_the_exports_is_refused(tmp_path):
 
 
 def test_a_zero_latent_action_walks_the_nominal_motion(prior):
-    env = HighLevelEnv(_cfg(), prior, seed=1)
+    env = HighLevelEnv(_cfg(nominal="walk_forward"), prior, seed=1)
     start = env.state["qpos"][:, :2].copy()
     yaw = R.yaw_from_quat_wxyz(env.state["qpos"][:, 3:7])
     nominal = env.nominal
@@ -102,7 +102,7 @@ def test_a_fall_ends_the_episode_with_the_termination_penalty(prior):
     _, reward, done, extras = env.step(torch.zeros(4, 28))
     assert done[0] and not done[1:].any() and not extras["time_outs"][0]
     assert reward[0] < reward[1:].min() - 200.0 * env.dt * 0.9
-    assert env.episode_length_buf[0] == 0 and env.state["qpos"][0, 6] < 0.5  # reset, upright again
+    assert env.episode_length_buf[0] == 0 and np.abs(env.state["qpos"][0, 4:6]).max() < 0.1  # reset, upright again
 
 
 def test_goals_come_every_interval(prior):
@@ -133,7 +133,7 @@ def test_goal_reaching_evaluation_counts_successes_and_falls(prior, tmp_path):
     from anymal_prior_training.eval_highlevel import evaluate
     from anymal_prior_training.lowlevel import runner_config
 
-    cfg = _cfg()
+    cfg = _cfg(nominal="walk_forward")
     runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
     with torch.no_grad():
         for name, p in runner.alg.actor.named_parameters():
@@ -145,3 +145,51 @@ def test_goal_reaching_evaluation_counts_successes_and_falls(prior, tmp_path):
     assert (near["success"], near["falls"]) == (4, 0)  # 0.3 m away, then 1 s of the 0.58 m/s walk: < 0.9 m
     far = evaluate(tmp_path / "zero.pt", config, "flat", trials=4, distance=4.0, seconds=1.0, radius=0.5)
     assert far["success"] == 0 and far["final_distance_m"]["mean"] > 3.0
+
+
+def test_the_goal_steered_nominal_is_motion_controls_choice(prior):
+    """A zero action runs, robot by robot, the latent the policy node's motion control runs for
+    the same state and goal (``PolicyCore`` on the same prior's ONNX runtime)."""
+    from anymal_prior_policy.policy_core import CoreParams, Joints, PolicyCore
+
+    env = HighLevelEnv(_cfg(nominal="goal_steered", goal_interval_s=100.0, episode_length_s=100.0,
+                            goal_distance=[2.0, 4.0]), prior, seed=5)
+    cores = [PolicyCore(prior.runtime, CoreParams(control="motion")) for _ in range(4)]
+    motions = set()
+    for t in range(60):
+        q, v = env.state["qpos"], env.state["qvel"]
+        want = []
+        for i, core in enumerate(cores):
+            odom = Odom(t * env.dt, q[i, :3], q[i, 3:7], np.zeros(3), np.zeros(3))
+            if t == 0:
+                assert core.set_goal(env.goal[i], odom) == ""
+            res = core.tick(Joints(t * env.dt, env.state["joint_pos"][i], env.state["joint_vel"][i]), odom)
+            want.append(res.latent_command)
+            motions.add(res.motion)
+        _, _, done, extras = env.step(torch.zeros(4, 28))
+        assert not done.any()
+        np.testing.assert_allclose(extras["latent_command"].numpy(), np.array(want), atol=1e-6)
+    assert len(motions) > 1  # turned toward the goals, then walked: the choice changed on the way
+
+
+def test_a_zero_action_walks_to_a_3m_goal_on_flat_ground(prior):
+    env = HighLevelEnv(_cfg(nominal="goal_steered", goal_interval_s=100.0, episode_length_s=100.0,
+                            goal_distance=[3.0, 3.0], goal_margin=0.0, tile_size=20.0), prior, seed=6)
+    start = env.state["qpos"][:, :2].copy()
+    np.testing.assert_allclose(np.linalg.norm(env.goal - start, axis=1), 3.0, atol=1e-9)
+    for _ in range(int(15.0 / env.dt)):
+        _, _, done, _ = env.step(torch.zeros(4, 28))
+        assert not done.any()
+    final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
+    assert (final < 0.5).all(), final
+
+
+def test_goals_lie_on_the_robots_tile_and_off_the_high_obstacles(prior):
+    env = HighLevelEnv(_cfg(terrain="obstacles", difficulty=1.0, goal_distance=[1.0, 5.0], spawn_jitter=0.25), prior, seed=7)
+    for _ in range(20):
+        env.reset_envs(np.arange(4))
+        x0, x1, y0, y1 = env.worlds.tile_bounds[env.tile_of].T
+        m = env.cfg["env"]["goal_margin"]
+        g = env.goal
+        assert ((g[:, 0] >= x0 + m - 1e-9) & (g[:, 0] <= x1 - m + 1e-9) & (g[:, 1] >= y0 + m - 1e-9) & (g[:, 1] <= y1 - m + 1e-9)).all()
+        assert (env.terrain.height_at(g) < 0.5).all()

@@ -1,6 +1,7 @@
-"""Benchmark: the high-level teacher's environment step, and how much of it is physics.
+"""Benchmark: the high-level teacher's environment step, how much of it is physics, and bare physics
+on the same worlds, for tile worlds and for one world of the whole course, in one run.
 
-Run: source scripts/env.sh && python tests/benchmarks/bench_highlevel_env.py [--num-envs 64] [--threads 1] [--steps 96]
+Run: source scripts/env.sh && python tests/benchmarks/bench_highlevel_env.py [--num-envs 64] [--threads 1] [--steps 96] [--worlds both]
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import time
 import torch
 
 from anymal_prior_training import config as cfgmod
+from anymal_prior_training.envs.backend import raw_steps_per_s
 from anymal_prior_training.highlevel import load_config, make_env
 
 
@@ -21,12 +23,28 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--steps", type=int, default=96)
     ap.add_argument("--terrain", default=None, help="default: the config's")
+    ap.add_argument("--worlds", choices=("tiles", "course", "both"), default="both")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    cfg = load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", args.num_envs, [f"env.nthread={args.threads}"])
-    if args.terrain:
-        cfg["env"]["terrain"] = args.terrain
+    for worlds in (("tiles", "course") if args.worlds == "both" else (args.worlds,)):
+        cfg = load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", args.num_envs,
+                          [f"env.nthread={args.threads}", f"env.worlds={worlds}"])
+        if args.terrain:
+            cfg["env"]["terrain"] = args.terrain
+        measure(cfg, args)
+    return 0
+
+
+def measure(cfg: dict, args: argparse.Namespace) -> None:
     env = make_env(cfg)
+    if cfg["env"]["worlds"] == "course":
+        raw = raw_steps_per_s(env.worlds.models[0], args.num_envs, args.threads, qpos0=env.state["qpos"])
+    else:  # bare physics with each robot in the world of its tile, as the environment steps them
+        from anymal_prior_training.envs.backend import TileWorldBackend
+
+        raw = raw_steps_per_s(env.worlds.models[0], args.num_envs, args.threads,
+                              models=TileWorldBackend(env.worlds.models, env.backend.world_of, 1).models,
+                              qpos0=env.state["qpos"])
     cost = {"physics": 0.0, "exteroception": 0.0}
     for name, obj, attr in (("physics", env.backend, "step"), ("exteroception", env, "exteroception")):
         fn = getattr(obj, attr)
@@ -43,10 +61,10 @@ def main() -> int:
     for _ in range(args.steps):
         env.step(0.5 * torch.randn(args.num_envs, env.num_actions))
     wall = (time.perf_counter() - t0) / args.steps
-    print(f"{args.num_envs} robots on '{cfg['env']['terrain']}', {args.threads} thread(s): {wall * 1e3:.1f} ms a step "
-          f"({args.num_envs / wall:.0f} robot steps/s); physics {cost['physics'] / args.steps / wall:.0%}, "
-          f"foot scans + sparse cone {cost['exteroception'] / args.steps / wall:.0%}")
-    return 0
+    print(f"{args.num_envs} robots on '{cfg['env']['terrain']}' in {cfg['env']['worlds']} worlds, {args.threads} thread(s): "
+          f"{wall * 1e3:.1f} ms a step ({args.num_envs / wall:.0f} robot steps/s); physics {cost['physics'] / args.steps / wall:.0%}, "
+          f"foot scans + sparse cone {cost['exteroception'] / args.steps / wall:.0%}; bare physics on the same worlds "
+          f"{raw / 4:.0f} robot control steps/s (4 substeps)")
 
 
 if __name__ == "__main__":

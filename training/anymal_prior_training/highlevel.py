@@ -37,6 +37,9 @@ ENV_SCHEMA = {
     "friction_range": Spec(list, 0.0, 10.0, item=float, min_len=2), "payload_range": Spec(list, -50.0, 50.0, item=float, min_len=2),
     "push_interval_s": Spec(float, 0.0, 3600.0), "push_max_vel": Spec(float, 0.0, 10.0),
     "min_base_height": Spec(float, 0.0, 2.0), "max_tilt": Spec(float, 0.0, 1.0),
+    "nominal": Spec(str, choices=("goal_steered", "walk_forward")), "curriculum": Spec(bool),
+    "start_level": Spec(int, 0, 100), "reach_radius": Spec(float, 0.0, 10.0), "goal_margin": Spec(float, 0.0, 5.0),
+    "tile_size": Spec(float, 2.0, 100.0), "worlds": Spec(str, choices=("tiles", "course")),
 }
 
 

@@ -9,18 +9,25 @@
 env:
   num_envs: 64                 # the paper: 4096 on a GPU; rough terrain physics is 5-7x dearer here
   nthread: 2
-  terrain: curriculum          # the course the robots share (anymal_prior_sim.terrain)
-  difficulty: 0.5
+  terrain: curriculum          # the course whose tiles are the robots' worlds (anymal_prior_sim.terrain)
+  tile_size: 10.0              # [m] the generator's tiles
+  worlds: tiles                # each robot steps in a world of its own tile, or all in one world of the whole course
+  curriculum: true             # each terrain type's tiles as levels, easiest first (tile_worlds.Curriculum)
+  start_level: 1               # robots start on levels 0..start_level
+  difficulty: 0.5              # of every tile, where the course has one difficulty (a single tile, mixed)
   seed: 0
   prior: training/artifacts/lowlevel   # the frozen low-level export (manifest, ONNX, weights-only checkpoint)
-  nominal_motion: walk_forward # the latent a zero latent action runs (a part of a motion name of the prior)
+  nominal: goal_steered        # what a zero latent action runs: motion control's choice for the goal, or walk_forward
+  nominal_motion: walk_forward # the walk_forward nominal, and the student's start motion (a part of a motion name of the prior)
   latent_phase_scale: 0.05     # [cycles] per unit of the latent action's phase entries
   residual_scale: 0.2          # [prior action units] per unit of the residual action
   clip_actions: 100.0
   spawn_jitter: 0.25           # spawn within +-0.25 x a tile's size of its centre
   episode_length_s: 20.0
   goal_interval_s: 10.0        # T: a new goal this often (two per episode)
-  goal_distance: [1.0, 5.0]    # [m] from the robot, a random direction, kept on the course
+  goal_distance: [1.0, 5.0]    # [m] from the robot, a random direction, on its tile
+  goal_margin: 0.75            # [m] goals at least this far inside the tile's edges
+  reach_radius: 0.5            # [m] a goal counts as reached this close at the end of its interval (curriculum, logs)
   velocity_command: [0.5, 1.0] # [m/s] v_cmd
   friction_range: [0.5, 1.25]
   payload_range: [-1.0, 5.0]

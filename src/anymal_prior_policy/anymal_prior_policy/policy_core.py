@@ -93,6 +93,19 @@ def goal_in_base(goal_xy: np.ndarray, odom: Odom) -> np.ndarray:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
 
 
+def goal_twist(goal_b: np.ndarray, p: CoreParams) -> np.ndarray:
+    """Motion control's body twist (vx, vy, yaw rate) [..., 3] toward goals [..., 2] in the
+    yaw-aligned base frame: turn toward the bearing, walk on at a speed that falls with the distance;
+    a wide bearing turns in place (or on an arc at ``goal_turn_speed``, for a prior that turns better
+    walking than standing). The training environment's goal-steered nominal runs the same rule."""
+    goal_b = np.asarray(goal_b, dtype=np.float64)
+    bearing, dist = np.arctan2(goal_b[..., 1], goal_b[..., 0]), np.hypot(goal_b[..., 0], goal_b[..., 1])
+    wz = np.clip(p.goal_turn_gain * bearing, -1.0, 1.0)
+    vx = np.where(np.abs(bearing) > 0.6, p.goal_turn_speed,
+                  np.clip(p.goal_speed_gain * dist, 0.0, p.goal_max_speed) * np.cos(bearing))
+    return np.stack([vx, np.zeros_like(vx), wz], -1)
+
+
 def finite(*arrays: np.ndarray) -> bool:
     return all(np.isfinite(np.asarray(a, dtype=np.float64)).all() for a in arrays)
 
@@ -239,15 +252,7 @@ class PolicyCore:
 
     def _motion_twist(self, now: float, goal_b: np.ndarray | None) -> tuple[np.ndarray, str]:
         if goal_b is not None:  # steer the prior by choosing motions from the goal's bearing and distance
-            bearing, dist = math.atan2(goal_b[1], goal_b[0]), float(np.hypot(*goal_b))
-            wz = float(np.clip(self.p.goal_turn_gain * bearing, -1.0, 1.0))
-            # a wide bearing: turn in place, or on an arc at goal_turn_speed (for a prior that turns
-            # better walking than standing)
-            if abs(bearing) > 0.6:
-                vx = self.p.goal_turn_speed
-            else:
-                vx = float(np.clip(self.p.goal_speed_gain * dist, 0.0, self.p.goal_max_speed) * math.cos(bearing))
-            return np.array([vx, 0.0, wz]), f"walking to goal ({dist:.2f} m) with the prior's motions"
+            return goal_twist(goal_b, self.p), f"walking to goal ({float(np.hypot(*goal_b)):.2f} m) with the prior's motions"
         if self.cmd_vel is not None and now - self.cmd_vel[0] <= self.p.cmd_vel_timeout_s:
             return self.cmd_vel[1], "following cmd_vel"
         return np.zeros(3), "standing"

@@ -111,10 +111,13 @@ class MotionCommander:
             self.latent = LatentParams.from_command(cmd, self.ll.channels)
 
     def nearest(self, twist: np.ndarray) -> int:
-        d = np.sum(((self.twists - np.asarray(twist)) / self.SCALE) ** 2, 1)
-        if np.allclose(twist, 0.0, atol=1e-3):
-            return self.stand_index
-        return int(np.argmin(d))
+        return int(self.nearest_batch(np.asarray(twist, dtype=np.float64)[None])[0])
+
+    def nearest_batch(self, twists: np.ndarray) -> np.ndarray:
+        """The library motion nearest each twist [N, 3] in ``SCALE`` units -> [N]; a twist of
+        (almost) zero is the stance."""
+        d = np.sum(((self.twists[None] - twists[:, None]) / self.SCALE) ** 2, -1)
+        return np.where(np.all(np.abs(twists) <= 1e-3, -1), self.stand_index, np.argmin(d, -1))
 
     def step(self) -> LatentParams:
         """The latent for this tick; the next tick's is propagated by one policy period."""

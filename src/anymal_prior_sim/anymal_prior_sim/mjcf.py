@@ -6,6 +6,7 @@ Geom groups, so that rays and rendering can choose what they see:
   2  heightfields (contact only: rays against them cost ~100x a mesh)
   3  ray-only mesh copies of heightfields (no contact; hidden by MuJoCo's default render flags.
      They must not be transparent: mj_ray skips geoms with alpha 0)
+  4  inert padding far below the world (``build_models_alike``)
 Robot geoms collide only with terrain (contype 1 / conaffinity 0 against terrain 0 / 1): no
 self-collision, as in public ANYmal training configs.
 """
@@ -18,7 +19,7 @@ import mujoco
 from . import robot as R
 from .terrain import Terrain
 
-GROUP_TERRAIN, GROUP_ROBOT, GROUP_HFIELD, GROUP_RAY_MESH = 0, 1, 2, 3
+GROUP_TERRAIN, GROUP_ROBOT, GROUP_HFIELD, GROUP_RAY_MESH, GROUP_PADDING = 0, 1, 2, 3, 4
 RAY_GEOMGROUP = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
 
 # Touch sensors (normal force of contacts inside a site slightly larger than the geom): feet for
@@ -101,12 +102,28 @@ def robot_xml(actuation: R.Actuation) -> tuple[str, str, str]:
     return body, act, sens
 
 
+def _grid_mesh(name: str, heights: np.ndarray, res: float) -> str:
+    """A mesh asset on a vertex grid [ni + 1, nj + 1] of heights, centred on its xy extent, split along
+    MuJoCo's heightfield diagonal."""
+    ni, nj = heights.shape[0] - 1, heights.shape[1] - 1
+    X, Y = np.meshgrid(np.arange(ni + 1) * res - ni * res / 2, np.arange(nj + 1) * res - nj * res / 2, indexing="ij")
+    verts = np.stack([X, Y, heights], -1).reshape(-1, 3)
+    idx = np.arange((ni + 1) * (nj + 1)).reshape(ni + 1, nj + 1)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    return (f'<mesh name="{name}" inertia="shell" maxhullvert="4" vertex="{_v(verts.ravel())}" '
+            f'face="{" ".join(map(str, faces.ravel()))}"/>')
+
+
 def _terrain_xml(terrain: Terrain) -> tuple[str, str]:
     """(asset section, worldbody fragment) for the terrain."""
     x0, x1, y0, y1 = terrain.extent
-    # Rays hit a plane only within its size: make it reach past the LiDAR range from anywhere on the course.
-    half = max(abs(x0), abs(x1), abs(y0), abs(y1)) + 120.0
-    world = [f'<geom name="ground" type="plane" size="{half} {half} 0.1" {_TERRAIN_GEOM} material="ground"/>']
+    # Rays hit a plane only within its size: make it reach past the LiDAR range from anywhere on the
+    # terrain (centred on it, so that a tile cropped far from the origin has a plane of its own size).
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    half = max(x1 - x0, y1 - y0) / 2 + 120.0
+    world = [f'<geom name="ground" type="plane" pos="{cx:.6g} {cy:.6g} 0" size="{half} {half} 0.1" {_TERRAIN_GEOM} '
+             'material="ground"/>']
     for k, (cx, cy, cz, hx, hy, hz) in enumerate(terrain.boxes):
         world.append(f'<geom name="box{k}" type="box" pos="{cx:.6g} {cy:.6g} {cz:.6g}" '
                      f'size="{hx:.6g} {hy:.6g} {hz:.6g}" {_TERRAIN_GEOM} material="step"/>')
@@ -122,23 +139,32 @@ def _terrain_xml(terrain: Terrain) -> tuple[str, str]:
         world.append(f'<geom name="hfield{k}" type="hfield" hfield="hf{k}" pos="{cx:.6g} {cy:.6g} {lo:.6g}" '
                      f'contype="0" conaffinity="1" group="{GROUP_HFIELD}" material="slope"/>')
         # Ray-only mesh copy on the same triangles.
-        gx = (np.arange(ni + 1) * res - sx)
-        gy = (np.arange(nj + 1) * res - sy)
-        X, Y = np.meshgrid(gx, gy, indexing="ij")
-        verts = np.stack([X, Y, v - lo], -1).reshape(-1, 3)
-        idx = np.arange((ni + 1) * (nj + 1)).reshape(ni + 1, nj + 1)
-        a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
-        faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-        assets.append(f'<mesh name="hfmesh{k}" inertia="shell" maxhullvert="4" vertex="{_v(verts.ravel())}" '
-                      f'face="{" ".join(map(str, faces.ravel()))}"/>')
+        assets.append(_grid_mesh(f"hfmesh{k}", v - lo, res))
         world.append(f'<geom name="hfray{k}" type="mesh" mesh="hfmesh{k}" pos="{cx:.6g} {cy:.6g} {lo:.6g}" '
                      f'contype="0" conaffinity="0" group="{GROUP_RAY_MESH}" material="slope"/>')
     return "".join(assets), "\n".join(world)
 
 
-def scene_xml(terrain: Terrain, timing: R.Timing, actuation: R.Actuation) -> str:
+def _padding_xml(geoms: int, mesh_cells: tuple[int, int] | None, res: float) -> tuple[str, str]:
+    """(assets, worldbody) of inert padding far below the world (group 4: never ray-cast, never
+    rendered by default): ``geoms`` tiny boxes that collide with nothing near, and a flat mesh of
+    ``mesh_cells``. It gives models of different terrains one MjData layout (``build_models_alike``)."""
+    world = "".join(f'<geom name="pad{k}" type="box" pos="{1000 + k} 1000 -100" size="0.01 0.01 0.01" '
+                    f'contype="0" conaffinity="1" group="{GROUP_PADDING}"/>' for k in range(geoms))
+    if mesh_cells is None:
+        return "", world
+    assets = _grid_mesh("padmesh", np.zeros((mesh_cells[0] + 1, mesh_cells[1] + 1)), res)
+    world += (f'<geom name="padmesh" type="mesh" mesh="padmesh" pos="1000 1000 -200" contype="0" conaffinity="0" '
+              f'group="{GROUP_PADDING}"/>')
+    return assets, world
+
+
+def scene_xml(terrain: Terrain, timing: R.Timing, actuation: R.Actuation, pad_geoms: int = 0,
+              pad_mesh: tuple[int, int] | None = None) -> str:
     body, act, sens = robot_xml(actuation)
     assets, world = _terrain_xml(terrain)
+    pad_assets, pad_world = _padding_xml(pad_geoms, pad_mesh, terrain.resolution)
+    assets, world = assets + pad_assets, world + pad_world
     return f"""<mujoco model="anymal_d_{terrain.name}">
   {_COMPILER}
   <!-- noslip: without it the splayed stance creeps outward on soft contacts and the robot sinks
@@ -173,10 +199,11 @@ def robot_model(actuation: R.Actuation | None = None) -> mujoco.MjModel:
         f'<actuator>{act}</actuator><sensor>{sens}</sensor></mujoco>')
 
 
-def build_model(terrain: Terrain, timing: R.Timing | None = None, actuation: R.Actuation | None = None) -> mujoco.MjModel:
+def build_model(terrain: Terrain, timing: R.Timing | None = None, actuation: R.Actuation | None = None,
+                pad_geoms: int = 0, pad_mesh: tuple[int, int] | None = None) -> mujoco.MjModel:
     """Compile the scene and write the heightfield samples (normalised per field, as MuJoCo stores them)."""
     timing, actuation = timing or R.Timing(), actuation or R.Actuation()
-    model = mujoco.MjModel.from_xml_string(scene_xml(terrain, timing, actuation))
+    model = mujoco.MjModel.from_xml_string(scene_xml(terrain, timing, actuation, pad_geoms, pad_mesh))
     for k, (i0, j0, ni, nj) in enumerate(terrain.hfields):
         v = terrain.verts[i0 : i0 + ni + 1, j0 : j0 + nj + 1]
         lo, span = v.min(), model.hfield_size[k, 2]
@@ -184,3 +211,26 @@ def build_model(terrain: Terrain, timing: R.Timing | None = None, actuation: R.A
         # hfield data is row-major with rows along +y (row 0 at -y), columns along +x.
         model.hfield_data[adr : adr + nrow * ncol] = ((v - lo) / span).T.ravel()
     return model
+
+
+def build_models_alike(terrains: list[Terrain], timing: R.Timing | None = None,
+                       actuation: R.Actuation | None = None) -> list[mujoco.MjModel]:
+    """One model per terrain, all with the MjData layout of one another, so that one
+    ``mujoco.batch.Batch`` can step each robot in the world of its own terrain (``set_models``).
+    MjData's sizes follow the geom count and the bounding-volume count (meshes included); each model
+    is padded (``_padding_xml``) to the largest geom count, and one without a slope gets an inert
+    flat mesh of the slopes' size. Terrains may hold at most one heightfield, all of one size."""
+    cells = {(ni, nj) for t in terrains for (_, _, ni, nj) in t.hfields}
+    if len(cells) > 1 or any(len(t.hfields) > 1 for t in terrains):
+        raise ValueError(f"build_models_alike: terrains hold heightfields of sizes {sorted(cells)}; expected at most one each, of one size")
+    mesh = next(iter(cells)) if cells else None
+    needs_mesh = [mesh is not None and not t.hfields for t in terrains]
+    plain = [build_model(t, timing, actuation) for t in terrains]
+    total = max(m.ngeom + int(k) for m, k in zip(plain, needs_mesh))
+    models = [m if m.ngeom == total and not k else
+              build_model(t, timing, actuation, total - m.ngeom - int(k), mesh if k else None)
+              for t, m, k in zip(terrains, plain, needs_mesh)]
+    if len({(m.ngeom, m.nbvh) for m in models}) != 1:
+        raise ValueError("build_models_alike: padded models still differ in geoms or bounding volumes: "
+                         f"{sorted({(m.ngeom, m.nbvh) for m in models})}")
+    return models

@@ -112,14 +112,44 @@ class TerrainRaycaster:
     returns distances with -1 for a miss or a hit beyond ``max_range``, as ``mj_multiRay`` does.
     """
 
-    def __init__(self, model: mujoco.MjModel, threads: int = 0, drop_hidden: bool = True):
+    def __init__(self, model: mujoco.MjModel | list[mujoco.MjModel], threads: int = 0, drop_hidden: bool = True,
+                 shifts: np.ndarray | None = None):
+        """``model``: one model, or several with ``shifts`` [M, 3]: one scene holding each model's
+        terrain moved by its shift (worlds side by side that no ray crosses between: a robot's rays
+        are cast from its origin plus its world's shift; ``TileWorlds``)."""
         import open3d as o3d  # heavy import, only where rays are cast
 
         self._o3d = o3d
         self.threads = threads
-        verts, tris, owner = terrain_triangles(model)
-        if drop_hidden:  # off only to measure what dropping them saves (bench_hidden_triangles.py)
-            tris = tris[~hidden_in_boxes(model, verts, tris, owner)]
+        models = model if isinstance(model, list) else [model]
+        shifts = np.zeros((len(models), 3)) if shifts is None else np.asarray(shifts, dtype=np.float64)
+        if shifts.shape != (len(models), 3):
+            raise ValueError(f"TerrainRaycaster: {len(models)} models need shifts [{len(models)}, 3], got {shifts.shape}")
+        parts, n, ground = [], 0, []
+        for m, shift in zip(models, shifts):
+            verts, tris, owner = terrain_triangles(m)
+            if drop_hidden:  # off only to measure what dropping them saves (bench_hidden_triangles.py)
+                keep = ~hidden_in_boxes(m, verts, tris, owner)
+                tris, owner = tris[keep], owner[keep]
+            if len(models) > 1:
+                # Side by side, each world's ground plane would overlap all the others (every plane
+                # spans the LiDAR's range past its world): one large triangle per world under every
+                # ray made the BVH useless (5.6 ms for 64 cones). The worlds' planes, all at z = 0,
+                # become one plane over all of them, which each ray sees where its own would be.
+                plane = m.geom_type[owner] == mujoco.mjtGeom.mjGEOM_PLANE
+                if plane.any():
+                    ground.append(verts[tris[plane].ravel()] + shift)
+                tris = tris[~plane]
+            parts.append((verts + shift, tris + n))
+            n += len(verts)
+        if ground:
+            g = np.concatenate(ground)
+            if np.ptp(g[:, 2]) > 1e-9:
+                raise ValueError("TerrainRaycaster: worlds side by side need their ground planes at one height")
+            (x0, y0), (x1, y1), z = g[:, :2].min(0), g[:, :2].max(0), g[0, 2]
+            parts.append((np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]]), np.array([[0, 1, 2], [0, 2, 3]]) + n))
+        verts = np.concatenate([v for v, _ in parts]) if parts else np.zeros((0, 3))
+        tris = np.concatenate([t for _, t in parts]) if parts else np.zeros((0, 3), dtype=np.int64)
         self.num_triangles = len(tris)
         self.scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
         if len(tris):

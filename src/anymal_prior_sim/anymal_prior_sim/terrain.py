@@ -138,6 +138,26 @@ class Terrain:
             h[sm] = hs
         return np.where(inside, h, 0.0)
 
+    def crop(self, index: int) -> "Terrain":
+        """Tile ``index`` alone, in this terrain's world frame: the same raster inside the tile,
+        the ground plane (height 0) outside it. A robot that can only reach one tile steps in the
+        crop's model at a fraction of the whole course's cost (the course's geoms are all tested
+        in every contact pass)."""
+        t = self.tiles[index]
+        n = round(t.size / self.resolution)
+        i0 = round((t.center[0] - t.size / 2 - self.origin[0]) / self.resolution)
+        j0 = round((t.center[1] - t.size / 2 - self.origin[1]) / self.resolution)
+        cells = self.cells[i0 : i0 + n, j0 : j0 + n].copy()
+        verts = self.verts[i0 : i0 + n + 1, j0 : j0 + n + 1].copy()
+        smooth = self.smooth[i0 : i0 + n, j0 : j0 + n].copy()
+        origin = self.origin + np.array([i0, j0]) * self.resolution
+        hfields = [(0, 0, n, n)] if smooth.any() else []
+        if smooth.any() and not smooth.all():
+            raise ValueError(f"tile {index} mixes smooth and step cells; crops hold one kind per tile")
+        boxes = cells_to_boxes(np.where(smooth, 0.0, cells), origin, self.resolution)
+        return Terrain(f"{self.name}[{index}]", t.difficulty, self.seed, self.resolution, origin, cells, verts,
+                       smooth, [t], boxes, hfields)
+
     def tile_at(self, xy: np.ndarray) -> TileInfo | None:
         x, y = float(xy[0]), float(xy[1])
         for t in self.tiles:

@@ -6,6 +6,7 @@ replace ``MujocoBatchBackend`` without touching them.
 
 from __future__ import annotations
 
+import copy
 from typing import Protocol
 
 import mujoco
@@ -100,6 +101,39 @@ class MujocoBatchBackend(RobotIndices):
         self._mass[ids, self.base_body] = R.BASE_MASS + mass
 
 
+class TileWorldBackend(MujocoBatchBackend):
+    """``MujocoBatchBackend`` in which each robot steps in a world of its own: robot i runs on a copy
+    of ``worlds[world_of[i]]`` (models of one MjData layout: ``mjcf.build_models_alike``), so a robot
+    pays only for the terrain it can reach. Friction and payload are written into the robot's own
+    copy (``set_models`` replaces the batch's per-simulation fields); ``assign`` moves robots to
+    other worlds (at a reset: their state is set afresh right after)."""
+
+    def __init__(self, worlds: list[mujoco.MjModel], world_of: np.ndarray, nthread: int = 2,
+                 actuation: R.Actuation | None = None):
+        super().__init__(worlds[0], len(world_of), nthread, actuation)
+        self.worlds = worlds
+        self.world_of = np.asarray(world_of, dtype=np.int64).copy()
+        self.models = [copy.copy(worlds[w]) for w in self.world_of]
+        self.batch.set_models(self.models)
+
+    def assign(self, ids: np.ndarray, worlds: np.ndarray) -> None:
+        for i, w in zip(ids, worlds):
+            if self.world_of[i] != w:
+                self.models[i] = copy.copy(self.worlds[w])
+                self.world_of[i] = w
+        self.batch.set_models(self.models)
+
+    def set_friction(self, ids: np.ndarray, friction: np.ndarray) -> None:
+        for i, f in zip(ids, friction):
+            self.models[i].geom_friction[self.foot_geoms, 0] = f
+        self.batch.set_models(self.models)
+
+    def set_payload(self, ids: np.ndarray, mass: np.ndarray) -> None:
+        for i, m in zip(ids, mass):
+            self.models[i].body_mass[self.base_body] = R.BASE_MASS + m  # no set_const: see MujocoBatchBackend
+        self.batch.set_models(self.models)
+
+
 def base_frame(state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The base's rotation [N, 3, 3], velocities in the base frame and projected gravity, from a
     ``read()`` (what both environments' observations and rewards are written in)."""
@@ -124,14 +158,21 @@ def push(backend: PhysicsBackend, rng: np.random.Generator, steps: np.ndarray, e
     return ids, kick
 
 
-def raw_steps_per_s(model: mujoco.MjModel, num_envs: int, nthread: int, steps: int = 200) -> float:
+def raw_steps_per_s(model: mujoco.MjModel, num_envs: int, nthread: int, steps: int = 200,
+                    models: list[mujoco.MjModel] | None = None, qpos0: np.ndarray | None = None) -> float:
     """Physics alone on the same worlds (for the benchmark): steps of all envs per second, the robots
-    held by the actuator model's standing torques refreshed once per 4 steps (torque motors: zero
-    control would let them collapse, which is not the stepping being compared)."""
+    (at ``qpos0`` [N, nq], else the model's) held by the actuator model's standing torques refreshed
+    once per 4 steps (torque motors: zero control would let them collapse, which is not the stepping
+    being compared)."""
     import time
 
     b = mujoco.batch.Batch(model, num_envs, nthread=nthread, persistent=True)
+    if models is not None:  # each robot in a world of its own (TileWorldBackend)
+        b.set_models(models)
     qpos, qvel, ctrl = (b.bind(k) for k in ("qpos", "qvel", "ctrl"))
+    if qpos0 is not None:
+        qpos[:] = qpos0
+        b.forward()
     qadr = np.array([model.joint(j).qposadr[0] for j in R.JOINT_NAMES])
     vadr = np.array([model.joint(j).dofadr[0] for j in R.JOINT_NAMES])
     act, ids = R.Actuation(), np.array([model.actuator(j).id for j in R.JOINT_NAMES])

@@ -6,9 +6,16 @@ rsl-rl's VecEnv, like the low-level's: observation groups ``policy`` and ``criti
 (``env.terrain``), each spawned on a random tile and given a goal ``env.goal_distance`` away every
 ``env.goal_interval_s`` (the paper's T); the reward is the paper's high-level table.
 
+Robots step in tile worlds (``tile_worlds.TileWorlds``: each robot in a world holding only its
+own tile of the course) and, with ``env.curriculum``, climb the levels of their terrain type
+(``tile_worlds.Curriculum``); goals are placed on the robot's tile, off the high obstacles.
+
 The action [N, 28] is ``HIGHLEVEL_ACTION``: a latent action [16], then joint residuals [12]. The
-latent action is read around a nominal latent the environment propagates per robot: the prior's
-``env.nominal_motion`` start latent, its phase advanced by its frequency every step. Per channel the
+latent action is read around a nominal latent the environment runs per robot (``env.nominal``):
+``goal_steered``, the library motion the policy node's motion control would choose for the robot's
+goal this step (``policy_core.goal_twist``, ``MotionCommander.nearest_batch``; a new motion starts
+from its start latent), or ``walk_forward``, the ``env.nominal_motion`` start latent throughout;
+either is propagated the documented way (phase advanced by its frequency every step). Per channel the
 four numbers are (phase shift in ``env.latent_phase_scale`` cycles, f, a, b in the dataset's std)
 added to that nominal, so a zero action runs the nominal motion and PPO's first noise explores near
 motions the prior knows. The sum is an absolute command in ``latent.from_command``'s form: what the
@@ -30,18 +37,28 @@ from anymal_prior_policy.extero_noise import ExteroNoise, ExteroNoiseConfig
 from anymal_prior_policy.foot_scan import RingPattern, foot_scan
 from anymal_prior_policy.latent import LatentParams, propagate
 from anymal_prior_policy.observations import HIGHLEVEL_ACTION, student_policy, teacher_policy
+from anymal_prior_policy.policy_core import CoreParams, goal_twist
+from anymal_prior_policy.runtime import MotionCommander
 from anymal_prior_policy.sparse_lidar import SparseCone
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.mjcf import build_model
 from anymal_prior_sim.params import ConfigError
-from anymal_prior_sim.raycast import TerrainRaycaster
-from anymal_prior_sim.terrain import generate
+from anymal_prior_sim.terrain import TerrainParams, generate
 
-from .backend import MujocoBatchBackend, PhysicsBackend, base_frame, push
+from .backend import PhysicsBackend, TileWorldBackend, base_frame, push
 from .frozen_prior import FrozenPrior
 from .rewards import RewardTable, StepData, TaskData
+from .tile_worlds import Curriculum, CurriculumOutcome, TileWorlds
 
 LATENT_SIZE, RESIDUAL_SIZE = (size for _, size in HIGHLEVEL_ACTION)
+
+
+def terrain_params(tile_size: float) -> TerrainParams:
+    """The generator's geometry with tiles of ``tile_size`` (the evaluation's are larger, so that
+    a 5 m goal stays on the tile): the obstacle count grows with the tile's area, so their density
+    is the training tiles'."""
+    p = TerrainParams()
+    scale = (tile_size / p.tile_size) ** 2
+    return TerrainParams(tile_size=tile_size, obstacle_count=tuple(int(round(c * scale)) for c in p.obstacle_count))
 
 
 def goal_in_base(goal_xy: np.ndarray, base_xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
@@ -99,12 +116,15 @@ class HighLevelEnv(VecEnv):
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self.rng = np.random.default_rng(seed)
         self.prior = prior
+        self.terrain_params = terrain_params(e["tile_size"])
         if 4 * prior.channels != LATENT_SIZE:
             raise ConfigError(f"the prior has {prior.channels} latent channels; the high-level action holds {LATENT_SIZE // 4}")
-        self.terrain = generate(e["terrain"], e["difficulty"], e["seed"])
-        model = build_model(self.terrain, self.timing, self.actuation)
-        self.backend = backend or MujocoBatchBackend(model, n, e["nthread"], self.actuation)
-        self.caster = TerrainRaycaster(model, threads=e["nthread"])
+        self.terrain = generate(e["terrain"], e["difficulty"], e["seed"], self.terrain_params)
+        self.worlds = TileWorlds(self.terrain, self.timing, self.actuation, e["nthread"], separate=e["worlds"] == "tiles")
+        self.curriculum = Curriculum(self.terrain.tiles, n, e["start_level"], self.rng) if e["curriculum"] else None
+        self.tile_of = self.curriculum.world(np.arange(n)) if self.curriculum else self.rng.integers(0, len(self.worlds.tiles), n)
+        self.backend = backend or TileWorldBackend(self.worlds.models, self.worlds.world_of_tile[self.tile_of], e["nthread"],
+                                                   self.actuation)
         self.cone, self.rings = SparseCone(), RingPattern()
         self.layout = teacher_policy(4 * self.rings.points_per_foot, self.cone.size, prior.channels)
         self.student = student
@@ -115,8 +135,11 @@ class HighLevelEnv(VecEnv):
         names = [m["name"] for m in prior.runtime.motions if e["nominal_motion"] in m["name"]]
         if not names:
             raise ConfigError(f"env.nominal_motion: {e['nominal_motion']!r} names no motion of the prior")
-        one = prior.start_latent(names[0])
-        self.nominal = LatentParams(*(np.repeat(getattr(one, k), n, 0) for k in ("phase", "frequency", "amplitude", "offset")))
+        self.chooser, self.steering = MotionCommander(prior.runtime), CoreParams()
+        self.start_commands = np.array([m["start_latent"] for m in prior.runtime.motions], dtype=np.float64)
+        self.nominal_index = np.full(n, prior.runtime.motion_index(names[0]))  # the library motion the nominal runs
+        self.nominal = LatentParams.from_command(self.start_commands[self.nominal_index], prior.channels)
+        self.goals_given, self.goals_reached = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self.phase_scale = e["latent_phase_scale"]
         self.command = self.nominal.command()             # [N, 16] the absolute command run last step
         self.low_action = np.zeros((n, 12))               # the prior's last action
@@ -147,6 +170,8 @@ class HighLevelEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         e = self.cfg["env"]
         a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -e["clip_actions"], e["clip_actions"])
+        if e["nominal"] == "goal_steered":
+            self._steer_nominal(np.arange(self.num_envs))
         if self.student is None:
             latent = self.latent_from_action(a[:, :LATENT_SIZE])
             self.residual = e["residual_scale"] * a[:, LATENT_SIZE:]
@@ -169,7 +194,7 @@ class HighLevelEnv(VecEnv):
         foot_vel = (s["foot_pos"] - self.last_foot_pos) / self.dt
         steps = self.episode_length_buf.numpy()
         tilted = -base["gravity"][:, 2] < np.sqrt(1.0 - e["max_tilt"] ** 2)
-        ground = self.terrain.height_at(s["qpos"][:, :2])
+        ground = self.worlds.height_at(s["qpos"][:, None, :2], self.tile_of)[:, 0]
         fell = (s["qpos"][:, 2] - ground < e["min_base_height"]) | tilted | s["base_contact"]
         time_out = steps >= self.max_episode_length
         goal_b = goal_in_base(self.goal, s["qpos"][:, :2], R.yaw_from_quat_wxyz(s["qpos"][:, 3:7]))
@@ -184,15 +209,23 @@ class HighLevelEnv(VecEnv):
         done = fell | time_out
         extras: dict = {"time_outs": torch.from_numpy(time_out), "log": {},
                         "latent_command": torch.from_numpy(self.command.astype(np.float32))}
+        ended = np.flatnonzero(~fell & (steps - self.goal_start >= self.goal_steps))  # goals whose interval is over
+        if len(ended):
+            reached = np.linalg.norm(goal_b[ended], axis=-1) < e["reach_radius"]
+            self.goals_given[ended] += 1
+            self.goals_reached[ended] += reached
+            extras["log"]["Episode/reached_rate"] = float(reached.mean())
         ids = np.flatnonzero(done)
         if len(ids):
             extras["log"].update(self.rewards.pop_episode_sums(ids, steps[ids] * self.dt))
             extras["log"]["Episode/fall_rate"] = float(fell[ids].mean())
             extras["log"]["Episode/goal_distance"] = float(np.linalg.norm(goal_b[ids], axis=-1).mean())
+            if self.curriculum is not None:
+                self.curriculum.update(ids, CurriculumOutcome(fell[ids], self.goals_given[ids], self.goals_reached[ids]))
+                extras["log"].update({f"Curriculum/{k}": v for k, v in self.curriculum.mean_levels().items()})
             self.reset_envs(ids)
-        regoal = np.flatnonzero(~done & (steps - self.goal_start >= self.goal_steps))
+        regoal = np.setdiff1d(ended, ids)
         if len(regoal):
-            extras["log"]["Episode/reached_rate"] = float((np.linalg.norm(goal_b[regoal], axis=-1) < 0.5).mean())
             self._new_goals(regoal)
         self._push()
         self._obs = self._observations()
@@ -200,11 +233,15 @@ class HighLevelEnv(VecEnv):
 
     # --- internals ---------------------------------------------------------------------------
     def reset_envs(self, ids: np.ndarray) -> None:
-        """A random tile (within ``spawn_jitter`` x its size of its centre), standing in the default pose
-        with a random heading; a new goal."""
+        """The robot's tile (its curriculum level's, else a random one), within ``spawn_jitter`` x its
+        size of its centre, standing in the default pose with a random heading; a new goal."""
         e = self.cfg["env"]
         k = len(ids)
-        tiles = [self.terrain.tiles[i] for i in self.rng.integers(0, len(self.terrain.tiles), k)]
+        tile = self.curriculum.world(ids) if self.curriculum else self.rng.integers(0, len(self.worlds.tiles), k)
+        self.tile_of[ids] = tile
+        if isinstance(self.backend, TileWorldBackend):
+            self.backend.assign(ids, self.worlds.world_of_tile[tile])
+        tiles = [self.worlds.tiles[w] for w in tile]
         jitter = e["spawn_jitter"]
         xy = np.array([t.center for t in tiles]) + self.rng.uniform(-jitter, jitter, (k, 2)) * np.array([[t.size] for t in tiles])
         yaw = self.rng.uniform(-np.pi, np.pi, k)
@@ -212,7 +249,7 @@ class HighLevelEnv(VecEnv):
         feet = R.foot_positions_base(R.DEFAULT_Q)[:, :2]
         c, s = np.cos(yaw), np.sin(yaw)
         feet_w = xy[:, None, :] + np.einsum("fj,nij->nfi", feet, np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], 1))
-        ground = np.maximum(self.terrain.height_at(feet_w).max(-1), self.terrain.height_at(xy))
+        ground = np.maximum(self.worlds.height_at(feet_w, tile).max(-1), self.worlds.height_at(xy[:, None], tile)[:, 0])
         qpos[:, :2], qpos[:, 2] = xy, ground + R.DEFAULT_BASE_HEIGHT + 0.02
         qpos[:, 3:7] = np.stack([np.cos(yaw / 2), np.zeros(k), np.zeros(k), np.sin(yaw / 2)], -1)
         qpos[:, self.backend.qadr] = R.DEFAULT_Q
@@ -228,24 +265,53 @@ class HighLevelEnv(VecEnv):
         self.last_foot_pos[ids] = self.state["foot_pos"][ids]
         self.last_foot_vel[ids] = 0.0
         self.episode_length_buf[torch.from_numpy(ids)] = 0
-        self.nominal.phase[ids] = self.rng.random((k, self.prior.channels))  # any point of the gait's cycle
-        self.command[ids] = self._nominal_command(ids)
+        self.goals_given[ids] = self.goals_reached[ids] = 0
         if self.student is not None:
             self.extero_noise.reset(ids)
         self._new_goals(ids)
+        if e["nominal"] == "goal_steered":  # as motion control starts toward the goal
+            self.nominal_index[ids] = -1
+            self._steer_nominal(ids)
+        else:
+            self.nominal.phase[ids] = self.rng.random((k, self.prior.channels))  # any point of the gait's cycle
+        self.command[ids] = self._nominal_command(ids)
 
     def _nominal_command(self, ids: np.ndarray) -> np.ndarray:
         nom = self.nominal
         return LatentParams(nom.phase[ids], nom.frequency[ids], nom.amplitude[ids], nom.offset[ids]).command()
 
-    def _new_goals(self, ids: np.ndarray) -> None:
+    def _steer_nominal(self, ids: np.ndarray) -> None:
+        """The goal-steered nominal for robots ``ids`` this step: motion control's choice for their
+        goal; a robot whose choice changes starts the new motion's start latent."""
+        q = self.state["qpos"][ids]
+        goal_b = goal_in_base(self.goal[ids], q[:, :2], R.yaw_from_quat_wxyz(q[:, 3:7]))
+        index = self.chooser.nearest_batch(goal_twist(goal_b, self.steering))
+        new = index != self.nominal_index[ids]
+        if new.any():
+            rows = ids[new]
+            start = LatentParams.from_command(self.start_commands[index[new]], self.prior.channels)
+            for k in ("phase", "frequency", "amplitude", "offset"):
+                getattr(self.nominal, k)[rows] = getattr(start, k)
+            self.nominal_index[rows] = index[new]
+
+    def _new_goals(self, ids: np.ndarray, tries: int = 16) -> None:
+        """Goals ``goal_distance`` away in a random direction, on the robot's tile ``goal_margin``
+        inside its edges and, on tiles with high obstacles, not within 0.5 m of one: the first of
+        ``tries`` draws that fits (the last draw, moved onto the tile, if none does)."""
         e = self.cfg["env"]
         k = len(ids)
-        r = self.rng.uniform(*e["goal_distance"], k)
-        ang = self.rng.uniform(-np.pi, np.pi, k)
-        x0, x1, y0, y1 = self.terrain.extent
-        xy = self.state["qpos"][ids, :2] + np.stack([r * np.cos(ang), r * np.sin(ang)], -1)
-        self.goal[ids] = np.stack([np.clip(xy[:, 0], x0 + 0.5, x1 - 0.5), np.clip(xy[:, 1], y0 + 0.5, y1 - 0.5)], -1)
+        r = self.rng.uniform(*e["goal_distance"], (k, tries))
+        ang = self.rng.uniform(-np.pi, np.pi, (k, tries))
+        xy = self.state["qpos"][ids, None, :2] + np.stack([r * np.cos(ang), r * np.sin(ang)], -1)  # [k, tries, 2]
+        b, m = self.worlds.tile_bounds[self.tile_of[ids]][:, None], e["goal_margin"]
+        ok = (xy[..., 0] >= b[..., 0] + m) & (xy[..., 0] <= b[..., 1] - m) & (xy[..., 1] >= b[..., 2] + m) & (xy[..., 1] <= b[..., 3] - m)
+        ring = 0.5 * np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], -1)
+        near = np.concatenate([xy[:, :, None], xy[:, :, None] + ring], 2)  # [k, tries, 9, 2]
+        tall = self.worlds.height_at(near.reshape(k, -1, 2), self.tile_of[ids]).reshape(k, tries, 9).max(-1)
+        ok &= tall < self.terrain_params.obstacle_height[0] - 0.05  # no tile but the obstacles' is this high near a goal
+        first = np.where(ok.any(1), np.argmax(ok, 1), tries - 1)
+        pick = xy[np.arange(k), first]
+        self.goal[ids] = np.clip(pick, b[:, 0, [0, 2]] + m, b[:, 0, [1, 3]] - m)
         self.goal_start[ids] = self.episode_length_buf.numpy()[ids]
         self.velocity_command[ids] = self.rng.uniform(*e["velocity_command"], k)
 
@@ -261,10 +327,10 @@ class HighLevelEnv(VecEnv):
         perception node and the student's noise models build on."""
         s = self.state
         yaw = R.yaw_from_quat_wxyz(s["qpos"][:, 3:7])
-        scan, _ = foot_scan(self.terrain.height_at, self.rings, s["foot_pos"], yaw)
+        scan, _ = foot_scan(lambda xy: self.worlds.height_at(xy, self.tile_of), self.rings, s["foot_pos"], yaw)
         rot = R.quat_wxyz_to_matrix(s["qpos"][:, 3:7])
-        lidar = s["qpos"][:, :3] + rot @ R.LIDAR_IN_BASE
-        return np.clip(scan.reshape(self.num_envs, -1), -1.0, 1.0), self.cone.cast_batch(self.caster, lidar, rot)
+        lidar = self.worlds.ray_origins(s["qpos"][:, :3] + rot @ R.LIDAR_IN_BASE, self.tile_of)
+        return np.clip(scan.reshape(self.num_envs, -1), -1.0, 1.0), self.cone.cast_batch(self.worlds.caster, lidar, rot)
 
     def _observations(self) -> TensorDict:
         s = self.state

@@ -1,0 +1,129 @@
+"""Tile worlds: each robot steps in a world of its own tile of the course, senses that world, and
+the terrain curriculum moves robots between the levels of their terrain type."""
+
+import mujoco
+import mujoco.batch
+import numpy as np
+import pytest
+
+from anymal_prior_policy.foot_scan import RingPattern, foot_scan
+from anymal_prior_policy.sparse_lidar import SparseCone
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.mjcf import build_model, build_models_alike
+from anymal_prior_sim.raycast import TerrainRaycaster
+from anymal_prior_sim.terrain import generate
+from anymal_prior_training.envs.backend import TileWorldBackend
+from anymal_prior_training.envs.tile_worlds import Curriculum, CurriculumOutcome, TileWorlds, next_levels
+
+
+@pytest.fixture(scope="module")
+def mixed():
+    terrain = generate("mixed", 0.75, 3)
+    return terrain, TileWorlds(terrain, R.Timing(), R.Actuation(), threads=1)
+
+
+def test_a_crop_is_the_course_on_its_tile_and_flat_ground_beyond(mixed):
+    terrain, _ = mixed
+    rng = np.random.default_rng(0)
+    for i, t in enumerate(terrain.tiles):
+        crop = terrain.crop(i)
+        x0, x1, y0, y1 = t.bounds
+        inside = np.stack([rng.uniform(x0, x1, 500), rng.uniform(y0, y1, 500)], -1)
+        np.testing.assert_allclose(crop.height_at(inside), terrain.height_at(inside), atol=1e-12)  # the raster, rounding aside
+        outside = inside + np.array([t.size, 0.0])
+        np.testing.assert_array_equal(crop.height_at(outside), 0.0)
+        assert crop.tiles == [t]
+
+
+def test_models_alike_share_one_mjdata_layout(mixed):
+    terrain, worlds = mixed
+    assert len({(m.ngeom, m.nbvh) for m in worlds.models}) == 1
+    batch = mujoco.batch.Batch(worlds.models[0], len(worlds.models), nthread=1)
+    batch.set_models(worlds.models)  # raises unless every model gives MjData the same layout
+    with pytest.raises(ValueError, match="heightfields of sizes"):
+        build_models_alike([generate("slope_up", 0.5, 0), generate("curriculum", 0.5, 0)])
+
+
+def test_tile_worlds_sense_what_the_course_shows_on_the_tile(mixed):
+    """Foot scans: the course's heights on the robot's tile, 0 beyond it. Sparse cone: the shared
+    ray scene gives what the tile's own world gives, and the course's ranges for every bin whose
+    course hit lies on the robot's tile."""
+    terrain, worlds = mixed
+    rng = np.random.default_rng(1)
+    n = len(terrain.tiles)
+    tile = np.arange(n)
+    centres = np.array([t.center for t in terrain.tiles])
+    xy = centres + rng.uniform(-3.0, 3.0, (n, 2))
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    feet = np.concatenate([xy[:, None] + rng.uniform(-0.4, 0.4, (n, 4, 2)), np.full((n, 4, 1), 0.3)], -1)
+    rings = RingPattern()
+    scan, _ = foot_scan(lambda p: worlds.height_at(p, tile), rings, feet, yaw)
+    for i in range(n):
+        crop_scan, _ = foot_scan(terrain.crop(i).height_at, rings, feet[i], yaw[i])
+        np.testing.assert_allclose(scan[i], crop_scan, atol=1e-12)
+    cone = SparseCone()
+    rot = np.stack([np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]) for a in yaw])
+    origin = np.concatenate([xy, (terrain.height_at(xy) + 0.75)[:, None]], -1)
+    shared = cone.cast_batch(worlds.caster, worlds.ray_origins(origin, tile), rot)
+    course = cone.cast_batch(TerrainRaycaster(build_model(terrain), threads=1), origin, rot)
+    compared = 0
+    hits = origin[:, None] + shared[..., None] * (cone.directions @ np.swapaxes(rot, -1, -2))  # [n, bins, 3]
+    for i in range(n):
+        alone = cone.cast_batch(TerrainRaycaster(worlds.models[i], threads=1), origin[i:i + 1], rot[i:i + 1])[0]
+        np.testing.assert_allclose(shared[i], alone, atol=2e-4)
+        x0, x1, y0, y1 = terrain.tiles[i].bounds
+        on_tile = (hits[i, :, 0] > x0 + 0.05) & (hits[i, :, 0] < x1 - 0.05) & (hits[i, :, 1] > y0 + 0.05) & (hits[i, :, 1] < y1 - 0.05)
+        on_tile &= shared[i] < cone.max_range
+        np.testing.assert_allclose(shared[i][on_tile], course[i][on_tile], atol=2e-4)
+        compared += on_tile.sum()
+    assert compared > 100  # the cone's lowest rings land 3-7 m out: about a third of the hits are on the tile
+
+
+def test_the_backend_steps_each_robot_in_its_own_world(mixed):
+    """A robot dropped over a tall obstacle's spot lands on it in the obstacle tile's world and on
+    the ground in the flat tile's world, in one batch."""
+    terrain, worlds = mixed
+    k = [t.name for t in terrain.tiles].index("obstacles")
+    flat = [t.name for t in terrain.tiles].index("flat")
+    crop = terrain.crop(k)
+    cells = np.argwhere(crop.cells > 0.9)
+    spot = crop.origin + (cells[len(cells) // 2] + 0.5) * crop.resolution
+    top = float(crop.height_at(spot))
+    backend = TileWorldBackend(worlds.models, np.array([k, flat]), nthread=1)
+    qpos = np.zeros((2, backend.model.nq))
+    qpos[:, :2] = spot
+    qpos[:, 2] = top + 0.7
+    qpos[:, 3] = 1.0
+    qpos[:, backend.qadr] = R.DEFAULT_Q
+    backend.set_state(np.arange(2), qpos, np.zeros((2, backend.model.nv)))
+    for _ in range(100):
+        backend.step(np.tile(R.DEFAULT_Q, (2, 1)), 4)
+    z = backend.read()["qpos"][:, 2]
+    assert z[0] > top and z[1] < 0.8 < top - 0.5, z  # on (or over the edge of) the obstacle; on the ground
+    backend.assign(np.array([1]), np.array([k]))
+    assert backend.world_of.tolist() == [k, k]
+
+
+def test_levels_move_up_on_success_down_on_failure():
+    rng = np.random.default_rng(0)
+    level = np.array([0, 2, 2, 2, 2, 4, 0])
+    outcome = CurriculumOutcome(fell=np.array([False, False, True, False, False, False, True]),
+                                goals=np.array([2, 2, 2, 2, 0, 2, 1]),
+                                reached=np.array([2, 2, 2, 0, 0, 1, 0]))
+    new = next_levels(level, outcome, top=4, rng=rng)
+    assert new[:5].tolist() == [1, 3, 1, 1, 2]  # up, up, fell, reached none, no goal ended: stays
+    assert new[5] == 4 and new[6] == 0          # half reached: stays; fell at the bottom: stays
+    solved = [next_levels(np.array([4]), CurriculumOutcome(np.array([False]), np.array([2]), np.array([2])), 4, rng)[0]
+              for _ in range(200)]
+    assert set(solved) == {0, 1, 2, 3, 4}       # solving the top level sends a robot to a random level
+
+
+def test_the_curriculum_lays_types_out_as_columns_of_levels():
+    terrain = generate("curriculum", 0.5, 0)
+    cur = Curriculum(terrain.tiles, 16, start_level=1, rng=np.random.default_rng(0))
+    assert cur.num_levels == 5 and len(cur.types) == 8 and set(cur.level) <= {0, 1}
+    for i in range(16):
+        t = terrain.tiles[cur.world(np.array([i]))[0]]
+        assert t.name == cur.types[cur.type_of[i]] and t.difficulty == [0.0, 0.25, 0.5, 0.75, 1.0][cur.level[i]]
+    cur.level[:] = 4
+    assert cur.mean_levels()["stairs_up"] == 4.0

@@ -1,0 +1,120 @@
+"""The teacher's training worlds: each tile of a course as a world of its own, and the terrain
+curriculum over their levels.
+
+A robot can reach only its own tile (its goals lie on it), yet in one model of the whole course it
+pays for every geom of all 40 tiles in every contact pass: 64 robots stepped 3.4x faster on tile
+worlds than on the course (``tests/benchmarks/bench_highlevel_env.py --worlds both``). Each world is
+``Terrain.crop`` of the course, in the course's own frame: the same raster on the tile, flat
+ground (height 0) beyond it. Everything a robot senses comes from its world: heights for the foot
+scans and the fall test from ``height_at`` (the course's raster, 0 off the robot's tile, which is
+the crop's), and the sparse cone from one Embree scene holding every world moved apart by
+``shift`` (no ray of the 10 m cone reaches from one world into another).
+
+The curriculum follows legged_gym's game: each terrain type is a column of levels (the course's
+difficulties, easiest first); a robot keeps its type, starts on a low level, moves up after an
+episode in which it reached every goal it was given, down after a fall or an episode in which it
+reached none, and a robot that solves the top level goes to a random level.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.mjcf import build_model, build_models_alike
+from anymal_prior_sim.raycast import TerrainRaycaster
+from anymal_prior_sim.terrain import Terrain
+
+WORLD_SPACING = 50.0  # [m] between worlds in the shared ray scene: > a tile, the cone's 10 m and a margin
+
+
+class TileWorlds:
+    """The worlds robots step in, by the tile they are on: one world per tile (``separate``: models
+    of one MjData layout, their shared ray scene) or the whole course as one world (what the
+    benchmark compares against). Methods take each robot's tile index."""
+
+    def __init__(self, terrain: Terrain, timing: R.Timing, actuation: R.Actuation, threads: int = 0,
+                 separate: bool = True):
+        self.terrain = terrain
+        self.tiles = terrain.tiles
+        k = len(self.tiles)
+        self.tile_bounds = np.array([t.bounds for t in self.tiles])  # [K, (x0, x1, y0, y1)]
+        if separate:
+            self.models: list[mujoco.MjModel] = build_models_alike([terrain.crop(i) for i in range(k)], timing, actuation)
+            self.world_of_tile = np.arange(k)
+            cols = int(np.ceil(np.sqrt(k)))
+            place = WORLD_SPACING * np.stack([np.arange(k) % cols, np.arange(k) // cols], -1)
+            self.shift = np.zeros((k, 3))
+            self.shift[:, :2] = place - np.array([t.center for t in self.tiles])
+            self.height_bounds = self.tile_bounds
+        else:
+            self.models = [build_model(terrain, timing, actuation)]
+            self.world_of_tile, self.shift = np.zeros(k, dtype=np.int64), np.zeros((1, 3))
+            self.height_bounds = np.tile(np.array([[-np.inf, np.inf, -np.inf, np.inf]]), (k, 1))
+        self.caster = TerrainRaycaster(self.models, threads=threads, shifts=self.shift)
+
+    def height_at(self, xy: np.ndarray, tile: np.ndarray) -> np.ndarray:
+        """Heights at points [N, ..., 2] of robots on tiles [N], in their worlds: on a tile's own
+        world the course's raster on that tile, 0 beyond it."""
+        b = self.height_bounds[tile].reshape(len(tile), *([1] * (xy.ndim - 2)), 4)
+        x, y = xy[..., 0], xy[..., 1]
+        inside = (x >= b[..., 0]) & (x < b[..., 1]) & (y >= b[..., 2]) & (y < b[..., 3])
+        return np.where(inside, self.terrain.height_at(xy), 0.0)
+
+    def ray_origins(self, origins: np.ndarray, tile: np.ndarray) -> np.ndarray:
+        """Ray origins [N, 3] of robots on tiles [N] in the shared ray scene (``caster``)."""
+        return origins + self.shift[self.world_of_tile[tile]]
+
+
+@dataclass(frozen=True)
+class CurriculumOutcome:
+    """One episode per robot, at its end: what moves its level."""
+
+    fell: np.ndarray        # [k] bool
+    goals: np.ndarray       # [k] goals whose interval ended in the episode
+    reached: np.ndarray     # [k] of those, reached
+
+
+class Curriculum:
+    """Terrain types as columns of levels over ``TileWorlds``' tiles (``Tile.name`` and difficulty)."""
+
+    def __init__(self, tiles, num_envs: int, start_level: int, rng: np.random.Generator):
+        self.types = sorted({t.name for t in tiles}, key=[t.name for t in tiles].index)
+        self.columns = [sorted((i for i, t in enumerate(tiles) if t.name == name), key=lambda i: tiles[i].difficulty)
+                        for name in self.types]
+        if len({len(c) for c in self.columns}) != 1:
+            raise ValueError("curriculum: every terrain type needs the same number of levels")
+        self.num_levels = len(self.columns[0])
+        self.type_of = np.arange(num_envs) % len(self.types)  # a robot keeps its terrain type
+        self.level = rng.integers(0, min(start_level, self.num_levels - 1) + 1, num_envs)
+        self.rng = rng
+
+    @property
+    def top(self) -> int:
+        return self.num_levels - 1
+
+    def world(self, ids: np.ndarray) -> np.ndarray:
+        """The tile of each robot's type and level."""
+        grid = np.array(self.columns)  # [types, levels] -> tile index
+        return grid[self.type_of[ids], self.level[ids]]
+
+    def update(self, ids: np.ndarray, outcome: CurriculumOutcome) -> None:
+        self.level[ids] = next_levels(self.level[ids], outcome, self.top, self.rng)
+
+    def mean_levels(self) -> dict[str, float]:
+        return {name: float(self.level[self.type_of == k].mean()) for k, name in enumerate(self.types)
+                if (self.type_of == k).any()}
+
+
+def next_levels(level: np.ndarray, outcome: CurriculumOutcome, top: int, rng: np.random.Generator) -> np.ndarray:
+    """Up a level after an episode that reached every goal it was given (at least one), down after a
+    fall or an episode that reached none; a robot that solved the top level goes to a random level."""
+    up = ~outcome.fell & (outcome.goals > 0) & (outcome.reached >= outcome.goals)
+    down = outcome.fell | ((outcome.goals > 0) & (outcome.reached == 0))
+    out = np.clip(level + up.astype(np.int64) - down.astype(np.int64), 0, top)
+    solved = up & (level >= top)
+    out[solved] = rng.integers(0, top + 1, int(solved.sum()))
+    return out
