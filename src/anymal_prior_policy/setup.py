@@ -1,8 +1,34 @@
+import json
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
 
 package_name = "anymal_prior_policy"
+HERE = os.path.dirname(os.path.abspath(__file__))
+ARTIFACTS = os.path.join("..", "..", "training", "artifacts")  # relative to this file, as data_files need
+SHIPPED_EXPORTS = ("lowlevel", "student_wip")  # the policy node's default prior (and the trained student)
+
+
+def export_files(names=SHIPPED_EXPORTS):
+    """data_files for share/<pkg>/artifacts: each export's manifest and the files it names (the FLD
+    lives beside the prior: ../fld_*/), at the same relative places, so the manifest's paths and
+    sha256 checks hold in the install space. Missing exports (a tree without training/) are left out."""
+    out = {}
+    for name in names:
+        manifest = os.path.join(ARTIFACTS, name, "manifest.json")
+        if not os.path.isfile(os.path.join(HERE, manifest)):
+            continue
+        files = [manifest] + [os.path.normpath(os.path.join(ARTIFACTS, name, e["path"]))
+                              for e in json.load(open(os.path.join(HERE, manifest)))["files"].values()]
+        for f in files:
+            if f.endswith(".onnx") and os.path.isfile(os.path.join(HERE, f + ".data")):
+                files.append(f + ".data")  # ONNX external weights, loaded beside the model
+        for f in files:
+            dest = os.path.join(f"share/{package_name}/artifacts", os.path.dirname(os.path.relpath(f, ARTIFACTS)))
+            out.setdefault(dest, []).append(f)
+    return sorted(out.items())
+
 
 setup(
     name=package_name,
@@ -12,6 +38,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/config", glob("config/*.yaml")),
+        (f"share/{package_name}/launch", glob("launch/*.launch.py")),
+        *export_files(),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -15,7 +15,9 @@ crash, never a NaN.
       /elevation_map (anymal_prior_msgs/ElevationMap), /lidar/points (sensor_msgs/PointCloud2)
   pub /perception/foot_scan (anymal_prior_msgs/FootHeightScan),
       /perception/sparse_lidar (anymal_prior_msgs/SparseLidarScan),
-      /perception/elevation_map (anymal_prior_msgs/ElevationMap; only with terrain_source: lidar)
+      /perception/elevation_map (anymal_prior_msgs/ElevationMap; only with terrain_source: lidar),
+      /perception/markers (visualization_msgs/MarkerArray: the foot scan samples and the sparse cone's
+      rays, every ``marker_every``-th output; ``publish_markers: false`` turns them off)
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
+from visualization_msgs.msg import MarkerArray
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated, spin_node
@@ -36,7 +39,8 @@ from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
 
-from .foot_scan import RingPattern, foot_scan
+from . import markers
+from .foot_scan import RingPattern, foot_scan, sample_points
 from .map_builder import MapBuilder, MapBuilderConfig
 from .sparse_lidar import SparseCone
 from .stamp_sync import PairingQueue, References
@@ -62,6 +66,8 @@ SCHEMA: dict[str, Spec] = {
     "odom_frame": Spec(str),
     "base_frame": Spec(str),
     "lidar_frame": Spec(str),
+    "publish_markers": Spec(bool),
+    "marker_every": Spec(int, 1, 1000),
 }
 MAX_PENDING = 20  # joint states, or clouds, waiting for their odometry
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -99,6 +105,10 @@ class Perception(Node):
         self.pub_sparse = self.create_publisher(SparseLidarScan, "/perception/sparse_lidar", RELIABLE)
         self.pub_map = self.create_publisher(ElevationMap, "/perception/elevation_map", QoSProfile(depth=1)) \
             if self.builder else None
+        self.pub_markers = self.create_publisher(MarkerArray, "/perception/markers", QoSProfile(depth=1)) \
+            if p["publish_markers"] else None
+        self._scan_samples: tuple[np.ndarray, bool] | None = None  # (sample points [4, P, 3] in odom, valid)
+        self._outputs = 0
         self.get_logger().info(f"foot scans of {self.pattern.points_per_foot} samples/foot from "
                                f"{p['terrain_source']}; sparse LiDAR {self.cone.num_azimuth}x{self.cone.num_elevation}")
 
@@ -192,7 +202,23 @@ class Perception(Node):
 
     def _process(self, t: float, js: JointState) -> None:
         self.pub_scan.publish(self._foot_scan(js, t))
-        self.pub_sparse.publish(self._sparse_msg(t))
+        sparse = self._sparse_msg(t)
+        self.pub_sparse.publish(sparse)
+        if self.pub_markers is not None and self._outputs % self.p["marker_every"] == 0:
+            self._publish_markers(js.header.stamp, sparse)
+        self._outputs += 1
+
+    def _publish_markers(self, js_stamp, sparse: SparseLidarScan) -> None:
+        out = MarkerArray()
+        if self._scan_samples is not None:
+            xyz, valid = self._scan_samples
+            out.markers.append(markers.foot_scan_samples(xyz, valid, self.p["odom_frame"], js_stamp))
+        else:
+            out.markers.append(markers.delete("foot_scan", 0, self.p["odom_frame"], js_stamp))
+        if self.sparse is not None:
+            out.markers += markers.cone_rays(R.LIDAR_IN_BASE, self.cone.directions, self.sparse[1], self.cone.max_range,
+                                             self.p["base_frame"], sparse.header.stamp)
+        self.pub_markers.publish(out)
 
     # --- outputs ----------------------------------------------------------------------------
     def _foot_scan(self, js: JointState, t: float) -> FootHeightScan:
@@ -212,6 +238,7 @@ class Perception(Node):
         if not problem and (self.map is None or abs(t - self.map[0]) > max_age):
             problem = "no elevation map within max_age_s of the joint state"
         if problem:
+            self._scan_samples = None
             self.warn("warning", f"foot scan invalid: {problem}")
             out.heights = [0.0] * (4 * self.pattern.points_per_foot)
             out.foot_positions = [Point() for _ in R.FOOT_NAMES]
@@ -224,6 +251,9 @@ class Perception(Node):
         out.heights = rel.astype(np.float32).ravel().tolist()
         out.foot_positions = [Point(x=float(f[0]), y=float(f[1]), z=float(f[2])) for f in feet]
         out.valid = bool(unknown <= self.p["max_unknown_fraction"])
+        if self.pub_markers is not None:  # the samples at the terrain height read (foot height + relative)
+            xy = sample_points(self.pattern, feet[:, :2], R.yaw_from_quat_wxyz(quat))
+            self._scan_samples = (np.concatenate([xy, (rel + feet[:, None, 2])[..., None]], -1), out.valid)
         out.status = "ok" if out.valid else f"{unknown:.0%} of samples on unknown map cells"
         if not out.valid:
             self.warn("warning", f"foot scan invalid: {out.status}")

@@ -12,10 +12,12 @@ joint state, ticks the core once per joint state (50 Hz from the bridge), and pu
        /policy/motion (std_msgs/String)                   motion control: a library motion by name
   pub  /joint_targets (sensor_msgs/JointState)            name + position
        /policy/state (anymal_prior_msgs/PolicyState)      every tick
+       /policy/markers (visualization_msgs/MarkerArray)   goal and path walked, every marker_every-th tick
 """
 
 from __future__ import annotations
 
+import collections
 import os
 import pathlib
 import sys
@@ -30,12 +32,14 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated, spin_node
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import stamp, to_seconds
 
+from . import markers
 from .foot_scan import RingPattern
 from .manifest import ManifestError
 from .policy_core import CoreParams, Extero, Joints, Mode, Odom, PolicyCore, TickResult
@@ -52,7 +56,9 @@ SCHEMA: dict[str, Spec] = {
     "cmd_vel_timeout_s": Spec(float, 0.0, 60.0), "odom_frame": Spec(str), "base_frame": Spec(str),
     "inference_threads": Spec(int, 1, 64), "pair_timeout_s": Spec(float, 0.0, 10.0),
     "goal_max_speed": Spec(float, 0.0, 5.0), "goal_turn_speed": Spec(float, 0.0, 5.0),
+    "publish_markers": Spec(bool), "marker_every": Spec(int, 1, 1000),
 }
+PATH_POINTS = 2000  # the path marker keeps this many points (5 cm apart: the last 100 m)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MAX_PENDING = 20
 # the sensor inputs (with /clock under use_sim_time): what a relay between the nodes remaps
@@ -62,11 +68,18 @@ SENSOR_INPUTS = (JOINT_STATES, ODOM, FOOT_SCAN, SPARSE_LIDAR)
 
 
 def default_lowlevel_path() -> str:
+    """$ANYMAL_PRIOR_ARTIFACTS/lowlevel where that is set, else the export installed with this
+    package (share/anymal_prior_policy/artifacts/lowlevel, from training/artifacts at build time)."""
     root = os.environ.get("ANYMAL_PRIOR_ARTIFACTS", "")
-    if not root:
-        raise ConfigError("parameter 'lowlevel_path': expected the folder of a low-level export "
-                          "(or ANYMAL_PRIOR_ARTIFACTS set to a folder holding lowlevel/), got ''")
-    return str(pathlib.Path(root) / "lowlevel")
+    if root:
+        return str(pathlib.Path(root) / "lowlevel")
+    from ament_index_python.packages import get_package_share_directory
+
+    installed = pathlib.Path(get_package_share_directory("anymal_prior_policy")) / "artifacts" / "lowlevel"
+    if not (installed / "manifest.json").is_file():
+        raise ConfigError("parameter 'lowlevel_path': expected the folder of a low-level export (none is "
+                          f"installed at {installed}, and ANYMAL_PRIOR_ARTIFACTS is not set), got ''")
+    return str(installed)
 
 
 class PolicyNode(Node):
@@ -100,6 +113,10 @@ class PolicyNode(Node):
         self.last_tick_stamp, self.before_last_tick = float("nan"), None
         self.pub_targets = self.create_publisher(JointState, "/joint_targets", RELIABLE)
         self.pub_state = self.create_publisher(PolicyState, "/policy/state", RELIABLE)
+        self.pub_markers = self.create_publisher(MarkerArray, "/policy/markers", QoSProfile(depth=1)) \
+            if p["publish_markers"] else None
+        self.path: collections.deque = collections.deque(maxlen=PATH_POINTS)  # base positions walked, odom
+        self.ticks = 0
         self.create_subscription(JointState, JOINT_STATES, self._on_joints, RELIABLE)
         self.create_subscription(Odometry, ODOM, self._on_odom, RELIABLE)
         self.create_subscription(FootHeightScan, FOOT_SCAN, self._on_scan, RELIABLE)
@@ -167,7 +184,7 @@ class PolicyNode(Node):
     def _on_goal(self, msg: PoseStamped) -> None:
         self.command_count += 1
         xy = np.array([msg.pose.position.x, msg.pose.position.y], dtype=np.float64)
-        near = self.odoms.nearest(float("inf"))
+        near = self.odoms.nearest(self.odoms.newest)
         odom = near[1] if near else None
         frame = msg.header.frame_id
         if frame == self.p["base_frame"]:
@@ -257,6 +274,23 @@ class PolicyNode(Node):
                          command_count=self.command_count)
         st.header.stamp = stamp(t)
         self.pub_state.publish(st)
+        if self.pub_markers is not None:
+            self._publish_markers(st.header.stamp)
+
+    def _publish_markers(self, st) -> None:
+        near = self.odoms.nearest(self.odoms.newest)
+        if near is not None and np.isfinite(near[1].position).all():
+            pos = near[1].position
+            if not self.path or np.linalg.norm(pos - self.path[-1]) > 0.05:
+                self.path.append(pos.copy())
+        self.ticks += 1
+        if (self.ticks - 1) % self.p["marker_every"]:
+            return
+        frame = self.p["odom_frame"]
+        ground = (self.path[-1][2] - R.DEFAULT_BASE_HEIGHT) if self.path else 0.0
+        out = MarkerArray(markers=markers.goal(self.core.goal, ground, self.p["reach_distance"], frame, st))
+        out.markers.append(markers.path(np.array(self.path).reshape(-1, 3), frame, st))
+        self.pub_markers.publish(out)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -19,3 +19,5 @@ anymal_prior_perception:
     odom_frame: odom
     base_frame: base
     lidar_frame: lidar
+    publish_markers: true              # /perception/markers: foot scan samples, sparse cone rays (RViz, Foxglove)
+    marker_every: 5                    # markers with every n-th output (10 Hz at the bridge's 50 Hz)

@@ -1,7 +1,7 @@
 # Parameters of the policy node (defaults; override with --ros-args -p key:=value or --params-file).
 anymal_prior_policy:
   ros__parameters:
-    lowlevel_path: ""              # exported low-level prior (folder with manifest.json); "" = $ANYMAL_PRIOR_ARTIFACTS/lowlevel
+    lowlevel_path: ""              # exported low-level prior (folder with manifest.json); "" = $ANYMAL_PRIOR_ARTIFACTS/lowlevel, else the one installed in share/anymal_prior_policy/artifacts
     student_path: ""               # exported student (GRU + high-level head); "" = none: motion control only
     control: motion                # motion (the prior alone: /cmd_vel, /policy/motion or goals by choosing motions) | goal (student)
     motion: ""                     # library motion to play from the start in motion control ("" = stand until commanded)
@@ -18,3 +18,5 @@ anymal_prior_policy:
     base_frame: base
     pair_timeout_s: 0.5            # [s, steady time] a joint state waits at most this long for its odometry/foot scan (lost input -> safe stop)
     inference_threads: 1
+    publish_markers: true          # /policy/markers: the goal and the path walked (RViz, Foxglove)
+    marker_every: 5                # markers with every n-th tick (10 Hz at the bridge's 50 Hz)
