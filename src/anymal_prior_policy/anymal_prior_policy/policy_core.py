@@ -39,6 +39,7 @@ class Mode(enum.IntEnum):
 class CoreParams:
     control: str = "motion"          # goal | motion
     max_age_s: float = 0.2           # inputs older than this (vs the joint state) -> safe stop
+    max_latency_s: float = 0.0       # a joint state older than this vs the clock when ticked -> safe stop; 0: off
     reach_distance: float = 0.3      # [m]
     reach_dwell_s: float = 0.5       # [s] within reach_distance this long -> goal reached
     max_goal_distance: float = 20.0  # [m] farther goals are refused
@@ -185,8 +186,10 @@ class PolicyCore:
             self.goal = snap["goal"]  # reached in the tick being redone: it may not be reached this time
 
     def tick(self, joints: Joints | None, odom: Odom | None, scan: Extero | None = None,
-             sparse: Extero | None = None) -> TickResult:
-        problem = self._check(joints, odom, scan, sparse)
+             sparse: Extero | None = None, now: float | None = None) -> TickResult:
+        """One control step for ``joints``; ``now`` (the clock the stamps are on, None: unknown)
+        lets a joint state that comes too late (``max_latency_s``) stop the robot."""
+        problem = self._check(joints, odom, scan, sparse, now)
         if problem:
             if self.mode != Mode.WAITING_FOR_INPUTS or joints is not None and odom is not None:
                 self.mode = Mode.SAFE_STOP
@@ -257,9 +260,14 @@ class PolicyCore:
             return self.cmd_vel[1], "following cmd_vel"
         return np.zeros(3), "standing"
 
-    def _check(self, joints: Joints | None, odom: Odom | None, scan: Extero | None, sparse: Extero | None) -> str:
+    def _check(self, joints: Joints | None, odom: Odom | None, scan: Extero | None, sparse: Extero | None,
+               now: float | None = None) -> str:
         if joints is None or odom is None:
             return "waiting for joint states and odometry"
+        # a state delayed on its way (or held waiting for its odometry) describes a robot that has
+        # moved on: acting on it 50-200 ms late, the prior fell (the fault harness's delay trials)
+        if now is not None and self.p.max_latency_s > 0 and now - joints.stamp > self.p.max_latency_s:
+            return f"joint state {now - joints.stamp:.3f} s old when its turn came (max_latency_s {self.p.max_latency_s:g})"
         if not finite(joints.position, joints.velocity):
             return "joint states not finite"
         if not finite(odom.position, odom.quat_wxyz, odom.lin_vel, odom.ang_vel):

@@ -50,7 +50,8 @@ from .stamp_sync import References
 NODE_NAME = "anymal_prior_policy"
 SCHEMA: dict[str, Spec] = {
     "lowlevel_path": Spec(str), "student_path": Spec(str), "control": Spec(str, choices=("motion", "goal")),
-    "motion": Spec(str), "max_age_s": Spec(float, 0.001, 10.0), "watchdog_s": Spec(float, 0.01, 60.0),
+    "motion": Spec(str), "max_age_s": Spec(float, 0.001, 10.0), "max_latency_s": Spec(float, 0.0, 10.0),
+    "watchdog_s": Spec(float, 0.01, 60.0),
     "reach_distance": Spec(float, 0.01, 10.0), "reach_dwell_s": Spec(float, 0.0, 60.0),
     "max_goal_distance": Spec(float, 0.1, 1000.0), "velocity_command": Spec(float, 0.0, 5.0),
     "cmd_vel_timeout_s": Spec(float, 0.0, 60.0), "odom_frame": Spec(str), "base_frame": Spec(str),
@@ -92,7 +93,8 @@ class PolicyNode(Node):
         self.scan_points, self.cone_bins = 4 * RingPattern().points_per_foot, SparseCone().size
         student = Student(p["student_path"], self.lowlevel, self.scan_points, self.cone_bins, p["inference_threads"]) \
             if p["student_path"] else None
-        params = CoreParams(control=p["control"], max_age_s=p["max_age_s"], reach_distance=p["reach_distance"],
+        params = CoreParams(control=p["control"], max_age_s=p["max_age_s"], max_latency_s=p["max_latency_s"],
+                            reach_distance=p["reach_distance"],
                             reach_dwell_s=p["reach_dwell_s"], max_goal_distance=p["max_goal_distance"],
                             velocity_command=p["velocity_command"], cmd_vel_timeout_s=p["cmd_vel_timeout_s"],
                             goal_max_speed=p["goal_max_speed"], goal_turn_speed=p["goal_turn_speed"])
@@ -254,10 +256,18 @@ class PolicyNode(Node):
         else:
             near = self.odoms.nearest(t)
             scan = self.scans.nearest(t)
-            result = self.core.tick(item, near[1] if near else None, scan[1] if scan else None, self.sparse)
+            result = self.core.tick(item, near[1] if near else None, scan[1] if scan else None, self.sparse, self._latency_clock())
         if result.mode == Mode.SAFE_STOP:
             self.warn("warning", f"safe stop: {result.status}")
         self._publish(t, result)
+
+    def _latency_clock(self) -> float | None:
+        """The clock joint-state stamps are compared with (max_latency_s): the bridge's /clock under
+        use_sim_time, once one came; otherwise none (stamps on wall time may come from anywhere)."""
+        if not self.get_clock().ros_time_is_active:
+            return None
+        now = self._now()
+        return now if now > 0.0 else None
 
     def _watchdog(self) -> None:
         age = (self.get_clock().now() - self.last_joint_time).nanoseconds * 1e-9
