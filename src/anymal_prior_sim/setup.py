@@ -12,6 +12,8 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/config", glob("config/*.yaml")),
+        (f"share/{package_name}/launch", glob("launch/*.launch.py")),
+        (f"share/{package_name}/foxglove", glob("foxglove/*.json")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -26,6 +28,7 @@ setup(
             "record_bag = anymal_prior_sim.bag_record:main",
             "play_bag = anymal_prior_sim.bag_play:main",
             "reindex_bag = anymal_prior_sim.bag_reindex:main",
+            "urdf = anymal_prior_sim.urdf:main",
         ],
     },
 )
