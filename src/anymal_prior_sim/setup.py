@@ -29,6 +29,7 @@ setup(
             "play_bag = anymal_prior_sim.bag_play:main",
             "reindex_bag = anymal_prior_sim.bag_reindex:main",
             "urdf = anymal_prior_sim.urdf:main",
+            "fault_relay = anymal_prior_sim.fault_relay:main",
         ],
     },
 )
