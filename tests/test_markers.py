@@ -11,12 +11,13 @@ from visualization_msgs.msg import Marker, MarkerArray
 from anymal_prior_policy.foot_scan import RingPattern, sample_points
 from anymal_prior_policy.sparse_lidar import SparseCone
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.ros_msgs import make_cloud, stamp, to_seconds
+from anymal_prior_sim.ros_msgs import make_cloud, read_cloud_xyz, stamp, to_seconds
 from ros_helpers import Probe, Process, bridge_args, unique_domain_id
 from test_policy_ros import FakeRobot
 
 DISCOVERY = 30.0
 MAP_HEIGHT = 0.07
+HIT_BINS, HIT_RANGES = (0, 100, 200), (2.0, 3.0, 4.0)  # returns in three bins of the sparse cone
 
 
 def _by_ns(arr: MarkerArray) -> dict[str, Marker]:
@@ -32,11 +33,13 @@ class FakeSensors:
         self.scans = probe.collect(FootHeightScan, "/perception/foot_scan")
         self.sparse = probe.collect(SparseLidarScan, "/perception/sparse_lidar")
         self.markers = probe.collect(MarkerArray, "/perception/markers")
+        self.map_points = probe.collect(PointCloud2, "/perception/map_points")
         self.js = n.create_publisher(JointState, "/joint_states", 10)
         self.od = n.create_publisher(Odometry, "/odom", 10)
         self.map = n.create_publisher(ElevationMap, "/elevation_map", 10)
         self.cloud = n.create_publisher(PointCloud2, "/lidar/points", 10)
         self.t = 50.0
+        self.centres: dict[float, float] = {}  # map stamp -> its centre x
         probe.spin_until(lambda: all(p.get_subscription_count() for p in (self.js, self.od, self.map, self.cloud))
                          and n.count_publishers("/perception/foot_scan"), DISCOVERY, "the perception node")
 
@@ -46,8 +49,9 @@ class FakeSensors:
         em = ElevationMap(resolution=0.04, size_x=100, size_y=100, heights=[MAP_HEIGHT] * 10000)
         em.header.stamp, em.header.frame_id = stamp(t), "odom"
         em.center.x = x
+        self.centres[round(t, 6)] = x
         self.map.publish(em)
-        pts = np.array([[2.0, 0.0, 0.0], [0.0, 3.0, 0.1], [-4.0, -1.0, -0.2]], np.float32)
+        pts = (SparseCone().directions[list(HIT_BINS)] * np.array(HIT_RANGES)[:, None]).astype(np.float32)  # on the bins' rays
         self.cloud.publish(make_cloud(pts, np.zeros(3, np.uint16), "lidar", t))
         od = Odometry()
         od.header.stamp, od.header.frame_id, od.child_frame_id = stamp(t), "odom", "base"
@@ -107,9 +111,19 @@ def test_perception_draws_the_foot_scan_and_the_cone(perception):
     np.testing.assert_allclose(seg[:, 0], np.broadcast_to(R.LIDAR_IN_BASE, seg[:, 0].shape), atol=1e-12)
     ranges = np.asarray(sensors.sparse[-1].ranges)
     hit = ranges < cone.max_range
-    assert hit.sum() == 3 == len(seg)
-    np.testing.assert_allclose(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1), ranges[hit], rtol=1e-5)
+    assert list(np.flatnonzero(hit)) == list(HIT_BINS) and len(seg) == 3
+    np.testing.assert_allclose(seg[:, 1] - seg[:, 0], cone.directions[list(HIT_BINS)] * np.array(HIT_RANGES)[:, None],
+                               atol=1e-5)
     assert len(ns["sparse_cone_empty"].points) == 2 * (cone.size - 3)
+    # the map the scans read, as a cloud of its known cells, drawn with the markers
+    sensors.probe.spin_until(lambda: len(sensors.map_points) >= 2, 10.0, "two maps' clouds")
+    last = sensors.map_points[-1]
+    cloud = read_cloud_xyz(last)
+    assert last.header.frame_id == "odom" and cloud.shape == (10000, 3)
+    np.testing.assert_allclose(cloud[:, 2], MAP_HEIGHT, atol=1e-6)
+    cx = sensors.centres[round(to_seconds(last.header.stamp), 6)]
+    np.testing.assert_allclose([cloud[:, 0].min(), cloud[:, 0].max()], [cx - 1.98, cx + 1.98], atol=1e-5)
+    np.testing.assert_allclose([cloud[:, 1].min(), cloud[:, 1].max()], [-1.98, 1.98], atol=1e-5)
 
 
 @pytest.mark.parametrize("perception", [{"publish_markers": False}], indirect=True)
@@ -119,8 +133,9 @@ def test_perception_markers_switched_off(perception):
     for k in range(6):
         assert sensors.tick(0.1 * k).valid
     assert sensors.probe.node.count_publishers("/perception/markers") == 0
+    assert sensors.probe.node.count_publishers("/perception/map_points") == 0
     sensors.probe.spin_for(0.3)
-    assert sensors.markers == []
+    assert sensors.markers == [] and sensors.map_points == []
 
 
 def _policy(tiny_exports, **params):

@@ -3,7 +3,9 @@
 Conversions only (arrays in, messages out), like ``anymal_prior_sim.ros_msgs``: the perception node
 draws the foot scan samples and the sparse cone's rays (/perception/markers), the policy node the
 goal and the path walked (/policy/markers). Namespaces and ids are fixed, so each publication
-replaces the last; a marker with nothing to show is deleted.
+replaces the last; a marker with nothing to show is deleted. The elevation map the foot scans read
+goes out as a point cloud of its known cells (``map_cells``; /perception/map_points), which every
+viewer draws, unlike the map's own message type.
 """
 
 from __future__ import annotations
@@ -21,6 +23,17 @@ RAY_EMPTY = ColorRGBA(r=0.6, g=0.6, b=0.6, a=0.12)
 GOAL = ColorRGBA(r=0.15, g=0.4, b=1.0, a=0.9)
 REACH = ColorRGBA(r=0.15, g=0.4, b=1.0, a=0.25)
 PATH = ColorRGBA(r=1.0, g=0.85, b=0.1, a=1.0)
+
+
+def map_cells(heights: np.ndarray, centre: np.ndarray, resolution: float) -> np.ndarray:
+    """Centres of the known cells of a grid laid out as ElevationMap / sensors.GridMap ([nx, ny],
+    NaN unknown) at their heights: [K, 3] float32."""
+    nx, ny = heights.shape
+    x = centre[0] + (np.arange(nx) - nx / 2 + 0.5) * resolution
+    y = centre[1] + (np.arange(ny) - ny / 2 + 0.5) * resolution
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    known = np.isfinite(heights)
+    return np.stack([X[known], Y[known], heights[known]], -1).astype(np.float32)
 
 
 def points(xyz: np.ndarray) -> list[Point]:

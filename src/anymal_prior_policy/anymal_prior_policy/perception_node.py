@@ -17,7 +17,8 @@ crash, never a NaN.
       /perception/sparse_lidar (anymal_prior_msgs/SparseLidarScan),
       /perception/elevation_map (anymal_prior_msgs/ElevationMap; only with terrain_source: lidar),
       /perception/markers (visualization_msgs/MarkerArray: the foot scan samples and the sparse cone's
-      rays, every ``marker_every``-th output; ``publish_markers: false`` turns them off)
+      rays, every ``marker_every``-th output), /perception/map_points (sensor_msgs/PointCloud2: the
+      known cells of each new map used, with the markers); ``publish_markers: false`` turns both off
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from visualization_msgs.msg import MarkerArray
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated, spin_node
 from anymal_prior_sim.params import Spec
-from anymal_prior_sim.ros_msgs import read_cloud_xyz, stamp, to_seconds
+from anymal_prior_sim.ros_msgs import CloudSerializer, read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
 
 from . import markers
@@ -108,6 +109,9 @@ class Perception(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "/perception/markers", QoSProfile(depth=1)) \
             if p["publish_markers"] else None
         self._scan_samples: tuple[np.ndarray, bool] | None = None  # (sample points [4, P, 3] in odom, valid)
+        if p["publish_markers"]:
+            self.pub_map_points = self.create_publisher(PointCloud2, "/perception/map_points", QoSProfile(depth=1))
+            self._map_cloud, self._map_drawn = CloudSerializer(p["odom_frame"]), None
         self._outputs = 0
         self.get_logger().info(f"foot scans of {self.pattern.points_per_foot} samples/foot from "
                                f"{p['terrain_source']}; sparse LiDAR {self.cone.num_azimuth}x{self.cone.num_elevation}")
@@ -219,6 +223,11 @@ class Perception(Node):
             out.markers += markers.cone_rays(R.LIDAR_IN_BASE, self.cone.directions, self.sparse[1], self.cone.max_range,
                                              self.p["base_frame"], sparse.header.stamp)
         self.pub_markers.publish(out)
+        if self.map is not None and self.map[0] != self._map_drawn:  # each map once
+            t_map, grid, _ = self.map
+            xyz = markers.map_cells(grid.heights, grid.centre, grid.resolution)
+            self.pub_map_points.publish(self._map_cloud.serialize(xyz, np.zeros(len(xyz), np.uint16), t_map))
+            self._map_drawn = t_map
 
     # --- outputs ----------------------------------------------------------------------------
     def _foot_scan(self, js: JointState, t: float) -> FootHeightScan:
