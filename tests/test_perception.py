@@ -84,8 +84,30 @@ def test_sparse_cone_bins_nearest_and_fills_empty():
     assert out[k] == pytest.approx(3.0, abs=1e-5)
     assert out[k + 1] == cone.max_range and out[k + 2] == cone.max_range
     assert np.count_nonzero(out < cone.max_range) == 1 and out.dtype == np.float32
-    np.testing.assert_allclose(cone.reduce(d * 2.0), 2.0, atol=1e-5)  # one ray per bin centre fills every bin
+    np.testing.assert_allclose(cone.reduce(d * 2.0), 2.0, atol=1e-5)  # its rays' returns fill every bin
     assert (cone.reduce(np.zeros((0, 3))) == cone.max_range).all()
+
+
+def test_each_bin_reads_one_ray_of_the_lidar():
+    """The lowest VLP-16 ring inside each 4-degree elevation bin, at the ring azimuth of the bin's
+    centre; a return on any other ray of the cloud (the ring above, a neighbouring azimuth) is
+    not the bin's, so a cloud and training's cast of the bins' rays give the same ranges."""
+    from anymal_prior_sim.sensors import LidarPattern
+
+    cone, vlp = SparseCone(), LidarPattern()
+    el = np.rad2deg(np.arcsin(cone.directions[:, 2])).reshape(cone.num_azimuth, cone.num_elevation)
+    np.testing.assert_allclose(el[0], [-15, -11, -7, -3, 1, 5, 9, 13], atol=1e-9)
+    az = np.rad2deg(np.arctan2(cone.directions[:, 1], cone.directions[:, 0])).reshape(cone.num_azimuth, cone.num_elevation)
+    np.testing.assert_allclose(az[:, 0], -175.0 + 10.0 * np.arange(36), atol=1e-9)
+    cloud = vlp.directions * 4.0
+    np.testing.assert_allclose(cone.reduce(cloud), 4.0, atol=1e-5)  # a full cloud: every bin reads its ray
+    others = np.delete(np.arange(vlp.num_rays), cone.ray_index)
+    assert (cone.reduce(vlp.directions[others] * 4.0) == cone.max_range).all()  # no bin reads another ray
+    near = cloud.copy()
+    near[cone.ray_index[0] + 1] = vlp.directions[cone.ray_index[0] + 1] * 1.0  # the ring above bin 0's ray, nearer
+    assert cone.reduce(near)[0] == pytest.approx(4.0, abs=1e-5)
+    with pytest.raises(ValueError, match="holds no ring"):
+        SparseCone(elevation_min_deg=-40.0, elevation_max_deg=-20.0, num_elevation=2)
 
 
 def test_map_from_simulated_lidar_converges_to_generator_heights():

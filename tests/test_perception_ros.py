@@ -156,7 +156,7 @@ def test_bad_inputs_give_invalid_outputs_not_crashes(perception_alone):
     assert not s.valid and "elevation map" in s.status  # the last good map (t=3) is too old now
 
     js, od, em = _inputs(5.0)
-    pts = np.array([[3.0, 0.0, -0.5], [np.nan, 0.0, 0.0], [np.inf, 1.0, 1.0]], np.float32)
+    pts = np.array([3.0 * SparseCone().directions[100], [np.nan, 0.0, 0.0], [np.inf, 1.0, 1.0]], np.float32)  # one bin's ray
     s = _send_and_get(probe, pubs, sparse, [("cloud", make_cloud(pts, np.zeros(3, np.uint16), "lidar", 5.0)), ("odom", od), ("js", js)],
                       "sparse from a cloud with NaN points")
     assert s.valid and np.isfinite(s.ranges).all() and min(s.ranges) == pytest.approx(np.linalg.norm(pts[0]), abs=1e-5)

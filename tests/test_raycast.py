@@ -142,7 +142,7 @@ def test_batched_sparse_cone_is_the_nodes_reduction_of_the_same_rays():
 
 
 def test_centre_ranges_are_reduce_batch_of_the_centre_points():
-    """cast_batch skips the binning; that is only right if every bin centre lands in its own bin."""
+    """cast_batch skips the binning; that is only right if every bin's ray lands in its own bin."""
     cone = SparseCone(num_azimuth=24, num_elevation=6, min_range=0.5, max_range=8.0)
     rng = np.random.default_rng(3)
     t = rng.uniform(-1.0, 12.0, (7, cone.size))
@@ -173,8 +173,8 @@ def test_float32_ranges_gate_as_the_float64_rule(lo, hi):
 def test_reduce_batch_handles_empty_and_nan_rows():
     cone = SparseCone()
     pts = np.full((2, 5, 3), np.nan)
-    pts[1, 0] = [2.0, 0.0, 0.0]
+    pts[1, 0] = 2.0 * cone.directions[7]  # the return of bin 7's ray
     out = cone.reduce_batch(pts)
     assert (out[0] == cone.max_range).all()
-    assert np.sum(out[1] < cone.max_range) == 1 and out[1].min() == pytest.approx(2.0)
+    assert np.sum(out[1] < cone.max_range) == 1 and out[1][7] == pytest.approx(2.0)
     np.testing.assert_array_equal(out[1], cone.reduce(pts[1, :1]))

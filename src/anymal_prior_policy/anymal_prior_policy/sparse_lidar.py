@@ -1,10 +1,16 @@
 """A LiDAR cloud reduced to the fixed sparse conical pattern the policy sees.
 
-Bins are azimuth x elevation around the LiDAR origin, axes of the base frame; each holds the nearest
-range of the points that fall in it, clipped to ``max_range``; an empty bin reads ``max_range`` (no
-return = nothing near). The default, 36 azimuths x 8 elevations over the VLP-16's +-15 deg, is 288
-values whatever the cloud. Training casts one ray per bin centre (``directions``) and passes the hits
-through the same rule (``reduce_centre_ranges``: ``reduce`` of points on the bin centres).
+Bins are azimuth x elevation around the LiDAR origin, axes of the base frame. Each bin reads one
+ray of the LiDAR itself (``lidar``, the VLP-16 pattern the bridge casts): the lowest ring whose
+elevation lies in the bin, at the ring azimuth nearest the bin's centre. Its value is that ray's
+range, clipped to ``max_range``; no return (or one nearer than ``min_range``) reads ``max_range``
+(nothing near). The default, 36 azimuths x 8 elevations over the VLP-16's +-15 deg, is 288 values.
+
+The node and training compute the same function of the same sensor: the perception node picks
+those rays' returns out of the cloud (``reduce``), training casts exactly those rays
+(``directions``) and gates the hits by the same rule (``reduce_centre_ranges``). (Taking the
+nearest return of every cloud point in a bin, as the node once did, read 0.14-0.83 m shorter than
+training's one ray per bin and 7-25 % of bins more than 0.5 m off.)
 """
 
 from __future__ import annotations
@@ -13,6 +19,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+
+from anymal_prior_sim.sensors import LidarPattern
 
 
 @dataclass(frozen=True)
@@ -23,12 +31,14 @@ class SparseCone:
     num_elevation: int = 8
     max_range: float = 10.0
     min_range: float = 0.3   # closer returns are the robot itself or noise
+    lidar: LidarPattern = LidarPattern()  # the sensor whose rays the bins read
 
     def __post_init__(self) -> None:
         if self.num_azimuth < 1 or self.num_elevation < 1 or self.elevation_max_deg <= self.elevation_min_deg:
             raise ValueError("sparse cone: need >= 1 bin per axis and elevation_max_deg > elevation_min_deg")
         if not 0 <= self.min_range < self.max_range:
             raise ValueError("sparse cone: need 0 <= min_range < max_range")
+        self.ray_index  # noqa: B018 - a bin without a ring of the LiDAR is refused here, not at the first cloud
 
     @cached_property
     def azimuth_edges(self) -> np.ndarray:
@@ -43,12 +53,34 @@ class SparseCone:
         return self.num_azimuth * self.num_elevation
 
     @cached_property
+    def ray_index(self) -> np.ndarray:
+        """The LiDAR ray each bin reads [size] (index into ``lidar.directions``, azimuth-major), bin
+        index ia * num_elevation + ie."""
+        ring_el = np.rad2deg(self.lidar.elevations)
+        edges = np.rad2deg(self.elevation_edges)
+        rings = []
+        for ie in range(self.num_elevation):
+            inside = np.flatnonzero((ring_el >= edges[ie] - 1e-9) & (ring_el < edges[ie + 1] - 1e-9))
+            if not len(inside):
+                raise ValueError(f"sparse cone: elevation bin [{edges[ie]:g}, {edges[ie + 1]:g}) deg holds no ring of the "
+                                 f"LiDAR ({self.lidar.channels} rings from {self.lidar.elevation_min_deg:g} to "
+                                 f"{self.lidar.elevation_max_deg:g} deg)")
+            rings.append(inside[0])
+        n = len(self.lidar.azimuths)
+        centres = (self.azimuth_edges[:-1] + self.azimuth_edges[1:]) / 2
+        ja = np.floor(np.mod(centres, 2 * np.pi) / (2 * np.pi / n) + 0.5).astype(np.int64) % n
+        return (ja[:, None] * self.lidar.channels + np.array(rings)[None, :]).reshape(-1)
+
+    @cached_property
     def directions(self) -> np.ndarray:
-        """Unit vectors of the bin centres [size, 3], index ia * num_elevation + ie."""
-        az = (self.azimuth_edges[:-1] + self.azimuth_edges[1:]) / 2
-        el = (self.elevation_edges[:-1] + self.elevation_edges[1:]) / 2
-        a, e = np.meshgrid(az, el, indexing="ij")
-        return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
+        """Unit vectors of the rays the bins read [size, 3] (LiDAR frame = base axes)."""
+        return self.lidar.directions[self.ray_index]
+
+    @cached_property
+    def _bin_of_ray(self) -> np.ndarray:
+        out = np.full(self.lidar.num_rays, -1, dtype=np.int64)
+        out[self.ray_index] = np.arange(self.size)
+        return out
 
     def reduce(self, points: np.ndarray) -> np.ndarray:
         """Points [K, 3] relative to the LiDAR origin (base axes) -> ranges [size] (float32)."""
@@ -57,8 +89,9 @@ class SparseCone:
     def reduce_batch(self, points: np.ndarray) -> np.ndarray:
         """Clouds of N robots [N, K, 3] (NaN rows: no return) -> ranges [N, size] (float32).
 
-        The one binning rule: ``reduce`` is this for N = 1, and training's batched cone goes through
-        it too, so the node and training compute the same function of the same points."""
+        The one rule: a point is the return of the LiDAR ray whose ring and azimuth it lies on (within
+        a quarter of their spacing); the bins read their rays' returns. ``reduce`` is this for N = 1,
+        and training's batched cone equals it on its own rays' hits (tests/test_raycast.py)."""
         p = np.asarray(points, dtype=np.float64)
         n, k = p.shape[0], p.shape[1]
         flat = p.reshape(-1, 3)
@@ -68,21 +101,28 @@ class SparseCone:
         p, r = flat[keep], r[keep]
         out = np.full(n * self.size, self.max_range)
         if len(r):
-            az = np.arctan2(p[:, 1], p[:, 0])
+            pat = self.lidar
             el = np.arcsin(np.clip(p[:, 2] / r, -1.0, 1.0))
-            ia = np.clip(np.floor((az + np.pi) / (2 * np.pi) * self.num_azimuth).astype(np.int64), 0, self.num_azimuth - 1)
-            ie = np.floor((el - self.elevation_edges[0]) / (self.elevation_edges[1] - self.elevation_edges[0])).astype(np.int64)
-            ok = (ie >= 0) & (ie < self.num_elevation)
-            np.minimum.at(out, robot[ok] * self.size + ia[ok] * self.num_elevation + ie[ok], np.minimum(r[ok], self.max_range))
+            step_el = (pat.elevations[-1] - pat.elevations[0]) / max(pat.channels - 1, 1)
+            ring = np.rint((el - pat.elevations[0]) / step_el).astype(np.int64) if pat.channels > 1 else np.zeros(len(el), np.int64)
+            step_az = 2 * np.pi / len(pat.azimuths)
+            az = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2 * np.pi)
+            ja = np.rint(az / step_az).astype(np.int64)
+            ok = (ring >= 0) & (ring < pat.channels)
+            ring = np.clip(ring, 0, pat.channels - 1)
+            ok &= np.abs(el - pat.elevations[ring]) <= 0.25 * step_el if pat.channels > 1 else True
+            ok &= np.abs(az - ja * step_az) <= 0.25 * step_az
+            b = self._bin_of_ray[(ja % len(pat.azimuths)) * pat.channels + ring]
+            ok &= b >= 0
+            np.minimum.at(out, robot[ok] * self.size + b[ok], np.minimum(r[ok], self.max_range))
         return out.reshape(n, self.size).astype(np.float32)
 
     def reduce_centre_ranges(self, t: np.ndarray) -> np.ndarray:
-        """Distances [N, size] along the bin centres (``directions``; < 0, inf or NaN: no return) ->
+        """Distances [N, size] along the bins' rays (``directions``; < 0, inf or NaN: no return) ->
         ranges [N, size] (float32): ``reduce_batch`` of the points ``directions * t`` without its binning.
 
-        A bin's centre lies in that bin, so each such point is its own bin's only point and the
-        binning (arctan2, arcsin, ``minimum.at``: ~5 ms for 512 robots) only keeps the range gate and
-        the clip. ``tests/test_raycast.py`` checks this equals ``reduce_batch`` of the same points.
+        Each such point is its own ray's return, so the binning (arctan2, arcsin, ``minimum.at``: ~5 ms
+        for 512 robots) only keeps the range gate and the clip. ``tests/test_raycast.py`` checks this equals ``reduce_batch`` of the same points.
         Float32 input (Embree's) is gated in float32 against the bounds' float32 neighbours, which
         decides every value as the float64 comparison would, without a float64 copy of the batch."""
         t = np.asarray(t)
@@ -106,7 +146,7 @@ class SparseCone:
         return lo, hi
 
     def cast_batch(self, caster, origins: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-        """Training's sparse cone for N robots in one call: one ray per bin centre from each LiDAR
+        """Training's sparse cone for N robots in one call: each bin's LiDAR ray from each LiDAR
         origin [N, 3] (world) with base orientation [N, 3, 3], cast on ``caster``
         (``anymal_prior_sim.raycast.TerrainRaycaster``) -> ranges [N, size]: the node's ``reduce`` of
         those hits, computed as ``reduce_centre_ranges``.
