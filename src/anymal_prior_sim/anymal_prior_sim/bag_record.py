@@ -31,7 +31,8 @@ from .bag_io import bag_qos, flush, import_msg_type, typestore_for
 DEFAULT_TOPICS = ["/clock", "/joint_states", "/imu/data", "/odom", "/lidar/points", "/elevation_map",
                   "/foot_contacts", "/joint_targets", "/perception/foot_scan", "/perception/sparse_lidar",
                   "/perception/elevation_map", "/policy/state", "/goal_pose", "/cmd_vel", "/policy/motion",
-                  "/tf", "/tf_static", "/robot_description", "/perception/markers", "/policy/markers"]
+                  "/tf", "/tf_static", "/robot_description", "/perception/markers", "/perception/map_points",
+                  "/policy/markers"]
 
 
 def drain(node: Node, counts: dict[str, int], quiet_s: float = 0.1, limit_s: float = 5.0,
