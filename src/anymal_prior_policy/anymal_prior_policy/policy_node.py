@@ -226,8 +226,9 @@ class PolicyNode(Node):
 
     def _flush(self) -> None:
         """Tick for every joint state whose odometry (and, for an active goal in goal control, foot
-        scan) of its own time has arrived; one that waited pair_timeout_s (steady time), or that a
-        newer joint state is max_age_s ahead of, goes with what there is and the core's checks decide."""
+        scan) of its own time has arrived; one that waited pair_timeout_s (steady time) goes with what
+        there is and the core's checks decide; one that a newer joint state is max_age_s ahead of,
+        its own inputs not come, is stale: a safe stop."""
         need_scan = self.p["control"] == "goal" and self.core.goal is not None
         while self.pending:
             t, item, arrived = self.pending[0]
@@ -241,9 +242,16 @@ class PolicyNode(Node):
             # match after /joint_states) and a lock-step recording irreproducible. A newer state
             # max_age_s ahead still releases it (realtime: the default stance is held while waiting).
             waited = self.odoms.newest > float("-inf") and time.monotonic() - arrived > self.p["pair_timeout_s"]
-            if not (caught_up or waited or newest_js - t > self.p["max_age_s"] or len(self.pending) > MAX_PENDING):
+            late = newest_js - t > self.p["max_age_s"] - 1e-6
+            if not (caught_up or waited or late or len(self.pending) > MAX_PENDING):
                 return
             self.pending.pop(0)
+            if late and not caught_up and not isinstance(item, str):
+                # gone with the nearest (older) input, it was answered as fresh, max_age_s late, and the
+                # stop came a period after the input went stale (the fault harness: perception killed)
+                missing = "odometry" if self.odoms.newest < t - 1e-9 else "perception"
+                item = (f"no {missing} of its time while a joint state {newest_js - t:.2f} s newer came "
+                        f"(max_age_s {self.p['max_age_s']:g})")
             self._tick(t, item)
 
     def _tick(self, t: float, item: Joints | str) -> None:
