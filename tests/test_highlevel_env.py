@@ -193,3 +193,29 @@ def test_goals_lie_on_the_robots_tile_and_off_the_high_obstacles(prior):
         g = env.goal
         assert ((g[:, 0] >= x0 + m - 1e-9) & (g[:, 0] <= x1 - m + 1e-9) & (g[:, 1] >= y0 + m - 1e-9) & (g[:, 1] <= y1 - m + 1e-9)).all()
         assert (env.terrain.height_at(g) < 0.5).all()
+
+
+def test_the_teacher_export_acts_as_its_checkpoint(prior, tmp_path):
+    """highlevel export: the ONNX graph gives the actor's mean action; the manifest names the prior
+    it was trained on and the units of its action."""
+    import json
+
+    import onnxruntime as ort
+    from rsl_rl.runners import OnPolicyRunner
+
+    from anymal_prior_training.highlevel import TEACHER_FORMAT, export
+    from anymal_prior_training.lowlevel import runner_config
+
+    cfg = _cfg()
+    env = HighLevelEnv(cfg, prior)
+    runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    runner.save(str(tmp_path / "model_0.pt"))
+    m = export(tmp_path / "model_0.pt", tmp_path / "teacher", cfg)
+    assert m["format"] == TEACHER_FORMAT and m["observation_size"] == env.layout.size
+    assert m["lowlevel"]["policy_sha256"] == prior.runtime.manifest["files"]["policy"]["sha256"]
+    assert json.loads((tmp_path / "teacher" / "manifest.json").read_text())["action"]["nominal"] == cfg["env"]["nominal"]
+    obs = env.get_observations()["policy"][:1]
+    sess = ort.InferenceSession(str(tmp_path / "teacher" / "policy.onnx"))
+    got = sess.run(None, {sess.get_inputs()[0].name: obs.numpy()})[0]
+    want = runner.get_inference_policy()(env.get_observations())[:1].detach().numpy()
+    np.testing.assert_allclose(got, want, atol=1e-5)

@@ -26,7 +26,10 @@ import numpy as np  # noqa: E402
 FIELDS = {"reward": r"Mean reward:\s+(-?[\d.]+)", "length": r"Mean episode length:\s+([\d.]+)",
           "collection": r"Collection time:\s+([\d.]+)s", "learning": r"Learning time:\s+([\d.]+)s",
           "elapsed": r"Time elapsed:\s+(\d+):(\d+):(\d+)"}
-OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)"}  # distillation's; NaN where absent
+OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)",  # distillation's; NaN where absent
+            "reached": r"Episode/reached_rate:\s+([\d.]+)", "fall": r"Episode/fall_rate:\s+([\d.]+)",  # the teacher's
+            **{f"level/{t}": rf"Curriculum/{t}:\s+([\d.]+)" for t in
+               ("flat", "stairs_up", "stairs_down", "slope_up", "slope_down", "boxes", "boxes_obstacles", "obstacles")}}
 
 
 def parse(path: pathlib.Path) -> dict[str, np.ndarray]:

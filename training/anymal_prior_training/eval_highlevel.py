@@ -1,17 +1,22 @@
-"""Goal reaching of a high-level teacher or student checkpoint, per terrain type (the paper's protocol, scaled).
+"""Goal reaching of a high-level teacher or student checkpoint, per terrain type: the paper's protocol.
 
-  python -m anymal_prior_training.eval_highlevel --checkpoint runs/highlevel/a/model_500.pt --out runs/highlevel/a/eval [--trials 32]
+  python -m anymal_prior_training.eval_highlevel --checkpoint runs/highlevel/a/model_500.pt --out runs/highlevel/a/eval
+  python -m anymal_prior_training.eval_highlevel --checkpoint CKPT --out DIR --difficulty 0.0 0.25 0.5 0.75 1.0 --trials 32
   python -m anymal_prior_training.eval_highlevel --student --checkpoint runs/student/a/model_300.pt --out runs/student/a/eval
 
 A student (a distillation checkpoint, ``--student``) sees what it was distilled on: noisy
 proprioception and exteroception (``configs/student.yaml``), as the paper evaluates its student.
 
-The paper runs 100 trials per terrain type with the goal 5 m from the start in a random direction.
-Here each trial starts at the centre of the terrain's 10 m tile (random heading) with the goal
-``--distance`` (4.5 m: inside the tile) away in a random direction, one goal for ``--seconds``; the
-policy acts deterministically (its mean), without pushes. A trial succeeds if the robot has not
-fallen and ends within ``--radius`` of the goal (the paper gives no radius; 0.5 m is ours).
-Writes ``metrics.json`` and prints a table.
+The paper runs 100 trials per terrain type with the goal 5 m from the start in a random direction,
+on its hardest terrains (0.25 m stairs, 24 deg slopes: difficulty 1.0 of our generator). Here each
+trial starts at the centre of a ``--tile-size`` tile (12 m, so that a 5 m goal lies 1 m inside its
+edge; the obstacle count grows with the area) generated from ``--terrain-seed`` (training's course
+uses seed 0), with a random heading and the goal ``--distance`` away in a random direction, one goal
+for ``--seconds``, nominal friction and payload, no pushes; the policy acts deterministically (its
+mean). A trial succeeds if the robot has not fallen and ends within ``--radius`` of the goal (the
+paper gives no radius; 0.5 m is ours). Also measured: the time to first come within the radius, and
+the cost of transport (sum |tau qdot| dt over m g times the path walked) of the trials that did not
+fall. Writes ``metrics.json`` and prints the table beside the paper's.
 """
 
 from __future__ import annotations
@@ -29,12 +34,17 @@ from .highlevel import load_config, make_env
 from .lowlevel import runner_config
 
 TERRAINS = ("stairs_up", "stairs_down", "slope_up", "slope_down", "boxes", "boxes_obstacles", "obstacles")
+# "Success Rate of High-Level Student Policy in Simulation" (of 100), the paper's appendix table
+PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "boxes": 81, "boxes_obstacles": 75,
+         "obstacles": 90}
 
 
 def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trials: int, distance: float,
-             seconds: float, radius: float, seed: int = 0, student: bool = False) -> dict:
-    protocol = dict(terrain=terrain, spawn_jitter=0.0, goal_distance=[distance, distance], goal_interval_s=seconds,
-                    episode_length_s=seconds + 1.0, push_interval_s=0.0)
+             seconds: float, radius: float, seed: int = 0, student: bool = False, difficulty: float = 1.0,
+             terrain_seed: int = 1000, tile_size: float = 12.0) -> dict:
+    protocol = dict(terrain=terrain, difficulty=difficulty, seed=terrain_seed, tile_size=tile_size, curriculum=False,
+                    spawn_jitter=0.0, goal_distance=[distance, distance], goal_margin=0.0, goal_interval_s=seconds,
+                    episode_length_s=seconds + 1.0, push_interval_s=0.0, friction_range=[1.0, 1.0], payload_range=[0.0, 0.0])
     if student:
         from . import student as S
 
@@ -59,17 +69,30 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
         act = runner.get_inference_policy()
     obs = env.get_observations()
     fallen = np.zeros(trials, dtype=bool)
+    first_reach = np.full(trials, np.nan)
+    energy, path = np.zeros(trials), np.zeros(trials)
+    mass = float(env.backend.model.body_mass.sum())
     steps = int(round(seconds / env.dt))
     with torch.no_grad():
-        for _ in range(steps - 1):
+        for t in range(steps - 1):
+            xy = env.state["qpos"][:, :2].copy()
             obs, _, done, extras = env.step(act(obs))
             fallen |= done.numpy() & ~extras["time_outs"].numpy()
+            s = env.state
+            alive = ~fallen
+            energy[alive] += np.abs(s["torque"] * s["joint_vel"]).sum(-1)[alive] * env.dt
+            path[alive] += np.linalg.norm(s["qpos"][:, :2] - xy, axis=-1)[alive]
+            near = alive & np.isnan(first_reach) & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
+            first_reach[near] = (t + 1) * env.dt
     # the distance at the end of the goal's interval, before the environment gives a new goal
     final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
     reached = ~fallen & (final < radius)
-    return {"terrain": terrain, "trials": trials, "success": int(reached.sum()), "falls": int(fallen.sum()),
-            "final_distance_m": {"mean": float(final[~fallen].mean()) if (~fallen).any() else None,
-                                 "min": float(final.min())}}
+    cot = energy / np.maximum(mass * 9.8 * path, 1e-9)
+    mean = lambda v: float(np.mean(v)) if len(v) else None  # noqa: E731
+    return {"terrain": terrain, "difficulty": difficulty, "trials": trials, "success": int(reached.sum()),
+            "falls": int(fallen.sum()),
+            "final_distance_m": {"mean": mean(final[~fallen]), "min": float(final.min())},
+            "time_to_goal_s": mean(first_reach[reached]), "cost_of_transport": mean(cot[~fallen & (path > 0.5)])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,8 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--student", action="store_true", help="the checkpoint is a distillation checkpoint")
     ap.add_argument("--out", required=True)
     ap.add_argument("--terrains", nargs="+", default=list(TERRAINS))
-    ap.add_argument("--trials", type=int, default=32)
-    ap.add_argument("--distance", type=float, default=4.5)
+    ap.add_argument("--difficulty", type=float, nargs="+", default=[1.0],
+                    help="terrain difficulties (1.0: the paper's 0.25 m stairs and 24 deg slopes; the curriculum's levels: 0 0.25 0.5 0.75 1)")
+    ap.add_argument("--terrain-seed", type=int, default=1000, help="terrain seed (training's course uses 0)")
+    ap.add_argument("--tile-size", type=float, default=12.0)
+    ap.add_argument("--trials", type=int, default=100)
+    ap.add_argument("--distance", type=float, default=5.0)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--radius", type=float, default=0.5)
     ap.add_argument("--threads", type=int, default=2)
@@ -91,12 +118,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.config is None:
         args.config = str(cfgmod.CONFIG_DIR / ("student.yaml" if args.student else "highlevel_run.yaml"))
     rows = [evaluate(pathlib.Path(args.checkpoint), pathlib.Path(args.config), t, args.trials, args.distance,
-                     args.seconds, args.radius, student=args.student) for t in args.terrains]
+                     args.seconds, args.radius, student=args.student, difficulty=d, terrain_seed=args.terrain_seed,
+                     tile_size=args.tile_size) for d in args.difficulty for t in args.terrains]
     (out / "metrics.json").write_text(json.dumps({"checkpoint": args.checkpoint, "protocol": vars(args), "terrains": rows}, indent=1))
-    print(f"{'terrain':16s} {'success':>9s} {'falls':>6s} {'final distance, mean [m]':>26s}")
+    print(f"{'terrain':16s} {'difficulty':>10s} {'success':>9s} {'falls':>6s} {'time to goal [s]':>17s} {'CoT':>6s} "
+          f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}")
+    fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for r in rows:
-        d = r["final_distance_m"]["mean"]
-        print(f"{r['terrain']:16s} {r['success']:4d}/{r['trials']:<4d} {r['falls']:6d} {('-' if d is None else f'{d:.2f}'):>26s}")
+        print(f"{r['terrain']:16s} {r['difficulty']:10.2f} {r['success']:4d}/{r['trials']:<4d} {r['falls']:6d} "
+              f"{fmt(r['time_to_goal_s'], '.1f'):>17s} {fmt(r['cost_of_transport'], '.2f'):>6s} "
+              f"{fmt(r['final_distance_m']['mean'], '.2f'):>19s} {PAPER[r['terrain']] if r['terrain'] in PAPER else '-':>17}/100")
     return 0
 
 

@@ -2,6 +2,7 @@
 
   python -m anymal_prior_training.highlevel train --out runs/highlevel/a [--iterations 500] [--resume CKPT]
   python -m anymal_prior_training.highlevel train --out runs/highlevel/m --minimal-rewards
+  python -m anymal_prior_training.highlevel export --checkpoint runs/highlevel/a/model_500.pt --out training/artifacts/teacher
 
 The prior is the export ``env.prior`` names (its manifest is checked and its torch weights are
 compared with its ONNX graph before anything runs). TensorBoard logs and checkpoints go to --out,
@@ -13,16 +14,26 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import platform
 import sys
 
+import mujoco
+import numpy as np
 import torch
+
+from anymal_prior_policy.manifest import sha256
+from anymal_prior_policy.observations import HIGHLEVEL_ACTION
+from anymal_prior_sim import robot as R
 
 from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, validate
 
 from . import config as cfgmod
 from .envs.frozen_prior import FrozenPrior
 from .envs.highlevel_env import HighLevelEnv, StudentObservation
-from .lowlevel import PPO_SCHEMA, resume, runner_config
+from .checkpoints import load_checkpoint, weights_only
+from .lowlevel import PPO_SCHEMA, git_commit, resume, runner_config
+
+TEACHER_FORMAT = "anymal_prior.teacher_policy/1"
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -64,6 +75,40 @@ def make_env(cfg: dict, seed: int = 0, threads: int = 1, student: StudentObserva
                         student=student)
 
 
+def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict) -> dict:
+    """The teacher's actor as ONNX, its manifest (what it observes and outputs, in which units, on
+    which prior) and its weights without the optimizer state (to resume or distil from)."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    load_checkpoint(checkpoint, ("actor_state_dict", "critic_state_dict"))  # refused here, not unpickled below
+    env = make_env(dict(cfg, env=dict(cfg["env"], num_envs=2, terrain="flat", curriculum=False)))
+    runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    infos = runner.load(str(checkpoint))
+    out.mkdir(parents=True, exist_ok=True)
+    runner.export_policy_to_onnx(str(out), "policy.onnx")
+    ll = env.prior.runtime.manifest
+    e, timing = cfg["env"], R.Timing()
+    manifest = {
+        "format": TEACHER_FORMAT,
+        "files": {"policy": {"path": "policy.onnx", "sha256": sha256(out / "policy.onnx")}},
+        "observation": env.layout.manifest(), "observation_size": env.layout.size, "joint_names": list(R.JOINT_NAMES),
+        "action": {"terms": [{"name": n, "size": k} for n, k in HIGHLEVEL_ACTION],
+                   "latent": f"per channel (phase shift in {e['latent_phase_scale']} cycles, f, a, b in fab_std) added to "
+                             f"the {e['nominal']} nominal latent (envs/highlevel_env.py)",
+                   "nominal": e["nominal"], "latent_phase_scale": e["latent_phase_scale"],
+                   "fab_std": env.prior.fab_std.tolist(), "residual_scale": e["residual_scale"], "clip": e["clip_actions"]},
+        "rates": {"policy_hz": 1.0 / timing.control_dt}, "actuation": R.Actuation().manifest(),
+        "lowlevel": {"policy_sha256": ll["files"]["policy"]["sha256"], "fld_sha256": ll["files"]["fld"]["sha256"]},
+        "training": {"config": cfg, "iteration": runner.current_learning_iteration, "checkpoint": checkpoint.name,
+                     "commit": git_commit(), "infos": infos},
+        "versions": {"python": platform.python_version(), "torch": torch.__version__, "mujoco": mujoco.__version__,
+                     "numpy": np.__version__},
+    }
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    torch.save(weights_only(load_checkpoint(checkpoint, ("actor_state_dict", "critic_state_dict"))), out / "checkpoint.pt")
+    return manifest
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -77,7 +122,15 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--threads", type=int, default=None, help="torch and physics threads (default: the config's nthread)")
     t.add_argument("--minimal-rewards", action="store_true", help="the paper's minimal table (its extended experiment)")
     t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="override env. or ppo. values")
+    x = sub.add_parser("export", help="a training checkpoint -> ONNX + manifest + weights-only checkpoint")
+    x.add_argument("--checkpoint", required=True)
+    x.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "highlevel_run.yaml"))
+    x.add_argument("--out", required=True)
     args = ap.parse_args(argv)
+    if args.cmd == "export":
+        m = export(pathlib.Path(args.checkpoint), pathlib.Path(args.out), load_config(args.config))
+        print(f"exported iteration {m['training']['iteration']} to {args.out}")
+        return 0
     cfg = load_config(args.config, args.num_envs, args.set, args.minimal_rewards)
     torch.manual_seed(args.seed)
     if args.threads:

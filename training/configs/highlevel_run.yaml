@@ -7,7 +7,7 @@
 #  - joint_acc: -2.5e-7 (paper -7e-5; legged_gym's ANYmal value).
 # Everything else is highlevel.yaml's.
 env:
-  num_envs: 64                 # the paper: 4096 on a GPU; rough terrain physics is 5-7x dearer here
+  num_envs: 128                # the paper: 4096 on a GPU; 16 robots per terrain type here
   nthread: 2
   terrain: curriculum          # the course whose tiles are the robots' worlds (anymal_prior_sim.terrain)
   tile_size: 10.0              # [m] the generator's tiles
@@ -28,7 +28,7 @@ env:
   goal_distance: [1.0, 5.0]    # [m] from the robot, a random direction, on its tile
   goal_margin: 0.75            # [m] goals at least this far inside the tile's edges
   reach_radius: 0.5            # [m] a goal counts as reached this close at the end of its interval (curriculum, logs)
-  velocity_command: [0.5, 1.0] # [m/s] v_cmd
+  velocity_command: [0.5, 1.5] # [m/s] v_cmd (the policy node sends 1.0: inside the range, not at its edge)
   friction_range: [0.5, 1.25]
   payload_range: [-1.0, 5.0]
   push_interval_s: 15.0
@@ -62,7 +62,7 @@ rewards_minimal:
 
 ppo:
   hidden_dims: [512, 256, 128]
-  num_steps_per_env: 48
+  num_steps_per_env: 24        # the paper: 48; 128 x 24 keeps today's 3,072 samples an update with twice the robots
   entropy_coef: 0.002
   learning_rate: 1.0e-3
   schedule: adaptive
@@ -72,5 +72,5 @@ ppo:
   clip_param: 0.2
   num_learning_epochs: 5
   num_mini_batches: 4
-  init_noise_std: 0.5          # not in the paper: the latent action's noise is in dataset std and 0.05 cycles
+  init_noise_std: 0.3          # not in the paper: per-step noise on latents in dataset std (0.05-cycle phase units) and residuals
   save_interval: 25
