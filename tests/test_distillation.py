@@ -153,3 +153,30 @@ def test_distillation_runs_and_the_export_is_the_trained_student(prior, tmp_path
 
     row = evaluate(ck_path, cfgmod.CONFIG_DIR / "student.yaml", "flat", 2, 4.5, 0.5, 0.5, student=True)
     assert row["trials"] == 2 and row["falls"] == 0 and 4.0 < row["final_distance_m"]["mean"] < 5.0  # 0.5 s: still far
+
+
+def test_the_students_cone_is_held_from_one_lidar_scan_to_the_next(prior):
+    """As the node's: its sparse cone comes from the last 10 Hz scan, 0-4 steps old, each robot on
+    its own phase; the teacher's is cast every step."""
+    import dataclasses
+
+    from anymal_prior_policy.extero_noise import ExteroNoiseConfig
+    from anymal_prior_training.envs.highlevel_env import StudentObservation
+
+    cfg = _cfg()
+    cfg["teacher"]["env"].update({"terrain": "obstacles", "difficulty": 1.0})
+    quiet = dataclasses.replace(ExteroNoiseConfig(**cfg["noise"]["extero"]), range_std=0.0, range_dropout=0.0)
+    env = HighLevelEnv(cfg["teacher"], prior, seed=2, student=StudentObservation(cfg["noise"]["proprio"], quiet, 5))
+    lay = env.student_layout.slices()["sparse_lidar"]
+    tlay = env.layout.slices()["sparse_lidar"]
+    seen, changes, teacher_changes = [], np.zeros(4, int), np.zeros(4, int)
+    last = env.get_observations()
+    for _ in range(20):
+        obs, _, done, _ = env.step(torch.zeros(4, 28))
+        assert not done.any()
+        changes += (obs["student"][:, lay] != last["student"][:, lay]).any(1).numpy()
+        teacher_changes += (obs["teacher"][:, tlay] != last["teacher"][:, tlay]).any(1).numpy()
+        seen.append(obs["student"][:, lay].numpy())
+        last = obs
+    assert (changes <= 4).all() and (changes >= 3).all(), changes  # a new scan every 5 steps
+    assert (teacher_changes >= 15).all(), teacher_changes

@@ -57,18 +57,20 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None) -> dict:
     teacher = load_teacher_config(tpath if tpath.is_absolute() else REPO / tpath, num_envs,
                                   [f"env.{k}={json.dumps(v)}" for k, v in (raw["env_overrides"] or {}).items()])
     noise = raw["noise"]
-    if not isinstance(noise, dict) or set(noise) != {"proprio", "extero"}:
-        raise ConfigError(f"{path}: noise: expected the sections proprio, extero")
+    if not isinstance(noise, dict) or set(noise) != {"proprio", "extero", "cone_period_steps"}:
+        raise ConfigError(f"{path}: noise: expected the keys proprio, extero, cone_period_steps")
     return {"teacher": teacher, "student": validate(raw["student"], STUDENT_SCHEMA, f"{path}: student"),
             "noise": {"proprio": validate(noise["proprio"], PROPRIO_SCHEMA, f"{path}: noise.proprio"),
-                      "extero": validate(noise["extero"], EXTERO_SCHEMA, f"{path}: noise.extero")}}
+                      "extero": validate(noise["extero"], EXTERO_SCHEMA, f"{path}: noise.extero"),
+                      "cone_period_steps": Spec(int, 1, 1000).check("noise.cone_period_steps", noise["cone_period_steps"])}}
 
 
 def make_env(cfg: dict, seed: int = 0):
     from .envs.highlevel_env import StudentObservation
     from .highlevel import make_env as make_teacher_env
 
-    obs = StudentObservation(dict(cfg["noise"]["proprio"]), ExteroNoiseConfig(**cfg["noise"]["extero"]))
+    obs = StudentObservation(dict(cfg["noise"]["proprio"]), ExteroNoiseConfig(**cfg["noise"]["extero"]),
+                             cfg["noise"]["cone_period_steps"])
     return make_teacher_env(cfg["teacher"], seed, student=obs)
 
 

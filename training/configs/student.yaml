@@ -22,3 +22,5 @@ noise:
   # anymal_prior_policy.extero_noise.ExteroNoiseConfig, field by field
   extero: {height_std: 0.02, outlier_prob: 0.01, outlier_scale: 0.3, offset_std: 0.03, drift_std: 0.002,
            missing_prob: 0.02, missing_fraction: 0.25, range_std: 0.05, range_dropout: 0.02}
+  # the sparse cone is held from one LiDAR scan to the next: the bridge's lidar_rate_hz 10 at the 50 Hz policy rate
+  cone_period_steps: 5

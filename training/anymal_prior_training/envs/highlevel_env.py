@@ -88,6 +88,7 @@ class StudentObservation:
 
     proprio_noise: dict[str, float]
     extero: ExteroNoiseConfig
+    cone_period_steps: int = 1  # the sparse cone as the node gets it: from the last LiDAR scan, this many steps apart
 
 
 class HighLevelEnv(VecEnv):
@@ -131,6 +132,10 @@ class HighLevelEnv(VecEnv):
         if student is not None:
             self.student_layout = student_policy(4 * self.rings.points_per_foot, self.cone.size, prior.channels)
             self.extero_noise = ExteroNoise(n, 4, student.extero, np.random.default_rng(seed + 1))
+            self.cone_rng = np.random.default_rng(seed + 2)  # its own: the student's env draws goals as the teacher's
+            self.cone_phase = np.zeros(n, dtype=np.int64)    # the step of its period at which a robot's scan comes
+            self.cone_held = np.full((n, self.cone.size), self.cone.max_range, dtype=np.float32)
+            self.cone_stale = np.ones(n, dtype=bool)
         self.rewards = RewardTable(cfg["rewards"], self.dt, n)
         names = [m["name"] for m in prior.runtime.motions if e["nominal_motion"] in m["name"]]
         if not names:
@@ -268,6 +273,8 @@ class HighLevelEnv(VecEnv):
         self.goals_given[ids] = self.goals_reached[ids] = 0
         if self.student is not None:
             self.extero_noise.reset(ids)
+            self.cone_phase[ids] = self.cone_rng.integers(0, self.student.cone_period_steps, k)
+            self.cone_stale[ids] = True
         self._new_goals(ids)
         if e["nominal"] == "goal_steered":  # as motion control starts toward the goal
             self.nominal_index[ids] = -1
@@ -353,9 +360,14 @@ class HighLevelEnv(VecEnv):
                    "joint_pos": s["joint_pos"] - R.DEFAULT_Q, "joint_vel": s["joint_vel"]}
         noisy = {k: v + rng.uniform(-noise[k], noise[k], v.shape) for k, v in proprio.items()}
         noisy_scan = self.extero_noise.foot_scans(scan.reshape(n, 4, -1)).reshape(n, -1)
+        # The node's cone comes from the last 10 Hz scan (0-100 ms old, cast from where the robot was
+        # then); its foot scans read the map at the feet's current places, which a static terrain
+        # makes current.
+        due = self.cone_stale | ((self.episode_length_buf.numpy() + self.cone_phase) % self.student.cone_period_steps == 0)
+        self.cone_held[due], self.cone_stale[due] = sparse[due], False
         student = self.student_layout.build({
             **noisy, "last_action": self.action, "goal": goal_b, "velocity_command": self.velocity_command[:, None],
-            "foot_scan": np.clip(noisy_scan, -1.0, 1.0), "sparse_lidar": self.extero_noise.sparse_ranges(sparse, self.cone.max_range),
+            "foot_scan": np.clip(noisy_scan, -1.0, 1.0), "sparse_lidar": self.extero_noise.sparse_ranges(self.cone_held, self.cone.max_range),
             "latent": latent})
         return TensorDict({"teacher": t, "student": torch.from_numpy(student),
                            "nominal": torch.from_numpy(self.nominal.command().astype(np.float32))}, batch_size=[n])
