@@ -65,11 +65,29 @@ def ros2_run_path(package: str, executable: str) -> str:
 def spin_node(make: Callable[[], Node], name: str, fatal: tuple[type[Exception], ...] = (ConfigError,),
               args: list[str] | None = None) -> int:
     """The main of a node spun on the main thread: a construction error in ``fatal`` is logged and
-    gives exit code 2; Ctrl-C and an external shutdown end it cleanly (0)."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    gives exit code 2; Ctrl-C, SIGTERM and an external shutdown end it cleanly (0).
 
-    rclpy.init(args=args)
+    Ctrl-C / SIGTERM only ask the spin loop to end (a second one stops at once): raised as
+    KeyboardInterrupt wherever the main thread was, it came inside rclpy's conversion of a message
+    (take_message) as "RuntimeError: Unable to convert call argument '0'", exit 1 (the fault harness:
+    3 policy stops in about 15)."""
+    import signal
+    import threading
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = threading.Event()
+
+    def _request_stop(signum: int, frame) -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt(signal.Signals(signum).name)
+        stop.set()
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _request_stop)
     try:
         node = make()
     except fatal as e:
@@ -77,11 +95,15 @@ def spin_node(make: Callable[[], Node], name: str, fatal: tuple[type[Exception],
         rclpy.logging.get_logger(name).fatal(f"{kind} error: {e}")
         rclpy.try_shutdown()
         return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown(timeout_sec=5.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
