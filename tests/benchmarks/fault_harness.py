@@ -14,12 +14,14 @@ SIGINT and must exit within --exit-timeout. Without --student the policy runs in
 
 Per trial (``<out>/trials.jsonl``, a table on stdout, ``<out>/summary.json``): the time from the
 fault to the policy's safe stop (its state and joint targets = the default stance), for a
-perception fault in goal control the delay from the input going stale (the older of the last
-foot scan and sparse cone + the policy's max_age_s) to that stop, whether and when the robot fell (base below min_base_height above the terrain or
+perception fault in goal control the delay from the input going stale (the newest foot scan
+before the stop + the policy's max_age_s) to that stop, whether and when the robot fell (base below min_base_height above the terrain or
 tilted past max_tilt, as training/configs/highlevel.yaml), the time from the fault's end to
 walking again, whether the goal was reached, whether the bag holds every period the bridge
 published (/clock, /joint_states, /odom, /foot_contacts: every stamp from the first recorded to
-the bridge's last), and each process's exit.
+the bridge's last; /lidar/points, best effort: the share of the clouds after the fault), and each
+process's exit. --transports sets FASTDDS_BUILTIN_TRANSPORTS for the stack (default UDPv4, as
+scripts/demo.sh; DEFAULT is Fast DDS's shared memory + UDP).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import rclpy
 import yaml
-from anymal_prior_msgs.msg import FootHeightScan, PolicyState, SparseLidarScan
+from anymal_prior_msgs.msg import FootHeightScan, PolicyState
 from anymal_prior_msgs.srv import ResetRobot
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
@@ -49,7 +51,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from anymal_prior_policy.policy_node import FOOT_SCAN, SENSOR_INPUTS, SPARSE_LIDAR
+from anymal_prior_policy.policy_node import FOOT_SCAN, SENSOR_INPUTS
 from anymal_prior_sim import robot as R
 from anymal_prior_sim import terrain as T
 from anymal_prior_sim.node_utils import ros2_run_path
@@ -120,6 +122,7 @@ class Options:
     fault_window: tuple[float, float] = (1.5, 4.0)  # [sim s] after the goal was sent
     exit_timeout: float = 15.0       # [wall s] after SIGINT
     end_after_recovery_s: float = 0.0  # > 0: end the trial this long after recovering (tests)
+    transports: str = ""             # FASTDDS_BUILTIN_TRANSPORTS for the stack ('' = as the environment has it)
     seed: int = 0
 
 
@@ -129,10 +132,11 @@ class Outcome:
     terrain: str
     control: str
     trial: int
+    transports: str = ""
     fault_sim_s: float = math.nan        # after the goal was sent
-    stop_s: float | None = None          # fault -> first safe stop (state and default targets)
+    stop_s: float | None = None          # fault -> first safe stop (state and default targets), by the sim clock it came at
     stop_targets_default: bool | None = None
-    stale_to_stop_s: float | None = None  # perception faults: stale foot scan -> safe stop
+    stale_to_stop_s: float | None = None  # perception faults, goal control: input stale -> the stop, by the sim clock it came at
     stance_s: float | None = None        # policy killed: fault -> the bridge's default stance (its rule)
     fell: bool = False
     fell_s: float | None = None          # fault -> fall
@@ -141,6 +145,7 @@ class Outcome:
     reach_s: float | None = None         # goal sent -> reached
     bag_complete: bool | None = None
     bag_missing: dict = field(default_factory=dict)
+    clouds_after_fault: float | None = None  # share of the bridge's /lidar/points (best effort) after the fault in the bag
     exits: dict = field(default_factory=dict)  # process -> exit code (None: had to be killed)
     no_hang: bool = True
     relay: dict = field(default_factory=dict)
@@ -152,18 +157,18 @@ class Watch:
 
     def __init__(self, node):
         self.odom: list[tuple[float, np.ndarray, np.ndarray]] = []   # (stamp, position, quat wxyz)
-        self.states: list[tuple[float, int, float, str, float]] = []  # (stamp, mode, goal distance, status, arrival)
+        # (stamp, mode, goal distance, status, arrival [steady s], arrival [sim s: the newest odometry's stamp then])
+        self.states: list[tuple[float, int, float, str, float, float]] = []
         self.targets: dict[float, np.ndarray] = {}
         self.joints: list[tuple[float, np.ndarray]] = []
-        self.scans: list[float] = []
-        self.sparse: list[float] = []  # stamped with their cloud (10 Hz)
+        self.scans: list[tuple[float, float]] = []  # foot scans: (stamp, arrival [steady s])
         self.relay_status: dict = {}
         node.create_subscription(Odometry, "/odom", self._odom, RELIABLE)
         node.create_subscription(PolicyState, "/policy/state", self._state, RELIABLE)
         node.create_subscription(JointState, "/joint_targets", self._target, RELIABLE)
         node.create_subscription(JointState, "/joint_states", self._joints, RELIABLE)
-        node.create_subscription(FootHeightScan, FOOT_SCAN, lambda m: self.scans.append(to_seconds(m.header.stamp)), RELIABLE)
-        node.create_subscription(SparseLidarScan, SPARSE_LIDAR, lambda m: self.sparse.append(to_seconds(m.header.stamp)), RELIABLE)
+        node.create_subscription(FootHeightScan, FOOT_SCAN, lambda m: self.scans.append((to_seconds(m.header.stamp), time.monotonic())),
+                                 RELIABLE)
         node.create_subscription(String, "/fault_relay/status", lambda m: setattr(self, "relay_status", json.loads(m.data)), 10)
         self.goal_pub = node.create_publisher(PoseStamped, "/goal_pose", 10)
 
@@ -172,7 +177,7 @@ class Watch:
         self.odom.append((to_seconds(m.header.stamp), np.array([p.x, p.y, p.z]), np.array([q.w, q.x, q.y, q.z])))
 
     def _state(self, m: PolicyState) -> None:
-        self.states.append((to_seconds(m.header.stamp), int(m.mode), float(m.goal_distance), m.status, time.monotonic()))
+        self.states.append((to_seconds(m.header.stamp), int(m.mode), float(m.goal_distance), m.status, time.monotonic(), self.now))
 
     def _target(self, m: JointState) -> None:
         try:
@@ -200,12 +205,12 @@ def fallen(terrain: T.Terrain, pos: np.ndarray, quat: np.ndarray) -> bool:
     return pos[2] - ground < MIN_BASE_HEIGHT or up < math.sqrt(1.0 - MAX_TILT ** 2)
 
 
-def bag_gaps(bag: pathlib.Path, last: float) -> dict[str, int]:
+def bag_gaps(bag: pathlib.Path, last: float) -> tuple[dict[str, int], dict[str, set[int]]]:
     """Per-period topics: stamps missing between the first recorded and the bridge's last ``last``
-    (a topic absent from the bag counts as -1)."""
+    (a topic absent from the bag counts as -1); and every bridge topic's recorded stamps [periods]."""
     from rosbags.highlevel import AnyReader
 
-    stamps: dict[str, set[int]] = {t: set() for t in ("/clock", "/joint_states", "/odom", "/foot_contacts")}
+    stamps: dict[str, set[int]] = {t: set() for t in ("/clock", "/joint_states", "/odom", "/foot_contacts", "/lidar/points")}
     with AnyReader([bag]) as r:
         conns = [c for c in r.connections if c.topic in stamps]
         for c, _, raw in r.messages(connections=conns):
@@ -215,13 +220,36 @@ def bag_gaps(bag: pathlib.Path, last: float) -> dict[str, int]:
     last_k = round(last / PERIOD)
     out = {}
     for topic, ks in stamps.items():
-        out[topic] = -1 if not ks else len(set(range(min(ks), last_k + 1)) - ks)
-    return out
+        if topic != "/lidar/points":  # best effort, every 5th period: reported apart
+            out[topic] = -1 if not ks else len(set(range(min(ks), last_k + 1)) - ks)
+    return out, stamps
 
 
 def bridge_last_time(log: pathlib.Path) -> float | None:
     found = re.findall(r"stopped at sim time ([0-9.]+) s", log.read_text(errors="replace"))
     return float(found[-1]) if found else None
+
+
+def free_domain(seed: int | None = None, listen_s: float = 1.0) -> int:
+    """A ROS_DOMAIN_ID in 1..100 on which no node is heard for ``listen_s``: another stack on the
+    same domain (a parallel test run) mixes its messages in (seen: clouds 38 s from the joint states)."""
+    order = np.random.default_rng(os.getpid() if seed is None else seed).permutation(np.arange(1, 101))
+    for d in order[:20]:
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, domain_id=int(d))
+        node = rclpy.create_node("fault_domain_probe", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        end, busy = time.monotonic() + listen_s, False
+        while time.monotonic() < end and not busy:
+            ex.spin_once(timeout_sec=0.05)
+            busy = len(node.get_node_names()) > 1
+        node.destroy_node()
+        ex.shutdown()
+        rclpy.try_shutdown(context=ctx)
+        if not busy:
+            return int(d)
+    raise RuntimeError("no free ROS domain among 20 tried")
 
 
 def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain: int) -> Outcome:
@@ -230,8 +258,10 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng([opt.seed, trial, sum(map(ord, fault.name))])
     control = "goal" if opt.student else "motion"
-    res = Outcome(fault.name, opt.terrain, control, trial)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    if opt.transports:
+        env["FASTDDS_BUILTIN_TRANSPORTS"] = opt.transports
+    res = Outcome(fault.name, opt.terrain, control, trial, env.get("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT"))
     remap: tuple[str, ...] = ()
     if fault.kind == "relay":
         remap = tuple(x for t in RELAYED for x in ("-r", f"{t}:=/relay{t}"))
@@ -249,6 +279,7 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
     ex.add_node(node)
     w = Watch(node)
     relay_cmd = node.create_publisher(String, "/fault_relay/command", 10)
+    t_fault = math.nan
     dead: set[str] = set()  # processes the harness killed (not yet restarted)
 
     def spin(seconds: float = 0.02) -> None:
@@ -288,8 +319,6 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
         t_fault = w.now
         res.fault_sim_s = t_fault - t_goal
         wall_fault = time.monotonic()
-        # the perception input that goes stale first: the older of the last foot scan and sparse cone
-        scan_before = min(w.scans[-1], w.sparse[-1]) if w.scans and w.sparse else None
         targets_before = max((t for t in w.targets if t <= t_fault + 1e-9), default=None)
         t_end = None  # sim time the fault ended
         if fault.kind == "kill":
@@ -312,8 +341,8 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
                     spin()
                 t_end = next(s[0] for s in w.states if s[4] > wall_restart)
             else:
-                wait_for(lambda: w.scans and w.scans[-1] > t_fault, 60.0, "a foot scan from the restarted perception")
-                t_end = next(s for s in w.scans if s > t_fault)
+                wait_for(lambda: w.scans and w.scans[-1][0] > t_fault, 60.0, "a foot scan from the restarted perception")
+                t_end = next(s for s, _ in w.scans if s > t_fault)
         elif fault.kind == "freeze":
             os.kill(procs[fault.target].pid, signal.SIGSTOP)
             try:
@@ -357,11 +386,12 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
         after = [s for s in w.states if s[0] >= t_fault - 1e-9]
         stop = next((s for s in after if s[1] == PolicyState.MODE_SAFE_STOP), None)
         if stop is not None:
-            res.stop_s = stop[0] - t_fault
+            res.stop_s = max(stop[0], stop[5]) - t_fault  # when it came (a stop answers an older state when inputs are late)
             tgt = w.targets.get(round(stop[0], 6))
             res.stop_targets_default = None if tgt is None else bool(np.allclose(tgt, R.DEFAULT_Q))
-            if fault.target == "perception" and scan_before is not None and opt.student:
-                res.stale_to_stop_s = stop[0] - (scan_before + POLICY_MAX_AGE)
+            before = [s for s, arrived in w.scans if arrived < stop[4]]
+            if fault.target == "perception" and before and opt.student:  # the newest scan there was, gone stale
+                res.stale_to_stop_s = res.stop_s + t_fault - (max(before) + POLICY_MAX_AGE)
         if fault.name == "policy_kill" and targets_before is not None:
             res.stance_s = targets_before + COMMAND_TIMEOUT - t_fault  # the bridge's rule (it does not publish its target)
         stops = [s for s in after if s[1] in STOPPED_MODES]
@@ -396,8 +426,12 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
         res.no_hang = all(rc is not None for rc in res.exits.values())
     last = bridge_last_time(logs["bridge"])
     if (out / "bag" / "metadata.yaml").is_file() and last is not None:
-        res.bag_missing = bag_gaps(out / "bag", last)
+        res.bag_missing, stamps = bag_gaps(out / "bag", last)
         res.bag_complete = all(v == 0 for v in res.bag_missing.values())
+        if not math.isnan(res.fault_sim_s):
+            k0, k1 = round(t_fault / PERIOD), round(last / PERIOD)
+            expected = [k for k in range(k0 + 1, k1 + 1) if k % 5 == 0]  # the bridge's clouds: 10 Hz
+            res.clouds_after_fault = len(set(expected) & stamps["/lidar/points"]) / max(1, len(expected))
     return res
 
 
@@ -424,9 +458,9 @@ def _fmt(v, unit: str = "") -> str:
     return str(v)
 
 
-COLUMNS = [("fault", "fault"), ("terrain", "terrain"), ("control", "control"), ("trial", "#"), ("fault_sim_s", "at [s]"),
+COLUMNS = [("fault", "fault"), ("terrain", "terrain"), ("control", "control"), ("transports", "DDS"), ("trial", "#"), ("fault_sim_s", "at [s]"),
            ("stop_s", "stop [s]"), ("stale_to_stop_s", "stale->stop [s]"), ("stance_s", "stance [s]"), ("fell", "fell"),
-           ("recover_s", "recover [s]"), ("reached", "goal"), ("reach_s", "goal [s]"), ("bag_complete", "bag complete"),
+           ("recover_s", "recover [s]"), ("reached", "goal"), ("reach_s", "goal [s]"), ("bag_complete", "bag complete"), ("clouds_after_fault", "clouds in bag"),
            ("no_hang", "clean exit"), ("error", "error")]
 
 
@@ -451,6 +485,8 @@ def main() -> int:
     ap.add_argument("--goal-timeout", type=float, default=40.0, help="[sim s] per trial after the goal")
     ap.add_argument("--out", default=str(ROOT / "outputs" / "faults"))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--transports", default=os.environ.get("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),
+                    help="FASTDDS_BUILTIN_TRANSPORTS for the stack (default: as make demo, UDPv4; DEFAULT: shared memory + UDP)")
     args = ap.parse_args()
     names = list(FAULTS) if args.faults == ["all"] else args.faults
     unknown = [n for n in names if n not in FAULTS]
@@ -458,24 +494,20 @@ def main() -> int:
         ap.error(f"unknown faults {unknown}; known: {', '.join(FAULTS)}")
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")  # as make demo; no shared-memory files left by SIGKILL
     rows: list[Outcome] = []
     jsonl = (out / "trials.jsonl").open("w")
-    base = 1 + (os.getpid() * 7) % 50
-    k = 0
     for terrain in args.terrains:
         for name in names:
             for trial in range(args.trials):
                 opt = Options(terrain=terrain, student=args.student, lowlevel=args.lowlevel, goal_timeout=args.goal_timeout,
-                              seed=args.seed)
+                              seed=args.seed, transports=args.transports)
                 t0 = time.monotonic()
-                r = run_trial(FAULTS[name], trial, out / f"{terrain}_{name}_{trial}", opt, domain=base + k % 50)
-                k += 1
+                r = run_trial(FAULTS[name], trial, out / f"{terrain}_{name}_{trial}", opt, domain=free_domain())
                 rows.append(r)
                 jsonl.write(json.dumps(asdict(r)) + "\n")
                 jsonl.flush()
                 print(f"[faults] {name} on {terrain} #{trial} ({time.monotonic() - t0:.0f} s wall): "
-                      + json.dumps({c: asdict(r)[c] for c, _ in COLUMNS[4:]}), flush=True)
+                      + json.dumps({c: asdict(r)[c] for c, _ in COLUMNS[5:]}), flush=True)
     jsonl.close()
     print(table(rows))
     cmd = "python tests/benchmarks/fault_harness.py " + " ".join(sys.argv[1:])
