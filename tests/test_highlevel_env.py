@@ -219,3 +219,25 @@ def test_the_teacher_export_acts_as_its_checkpoint(prior, tmp_path):
     got = sess.run(None, {sess.get_inputs()[0].name: obs.numpy()})[0]
     want = runner.get_inference_policy()(env.get_observations())[:1].detach().numpy()
     np.testing.assert_allclose(got, want, atol=1e-5)
+
+
+def test_paper_figures_measure_a_zero_action_policy(prior, tmp_path):
+    """The CoT figure's robots follow the moving goal at the nominal's speed; a zero action adds
+    no residual at any level."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    from anymal_prior_training.lowlevel import runner_config
+    from anymal_prior_training.paper_figures import cost_of_transport, residuals
+
+    cfg = _cfg()
+    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    with torch.no_grad():
+        for name, p in runner.alg.actor.named_parameters():
+            if name.startswith("mlp.6"):
+                p.zero_()
+    runner.save(str(tmp_path / "zero.pt"))
+    config = cfgmod.CONFIG_DIR / "highlevel_run.yaml"
+    cot = cost_of_transport(tmp_path / "zero.pt", config, False, 1.0, trials=2, seconds=4.0)
+    assert cot["falls"] == 0 and 0.4 < cot["speed_m_s"] < 0.8 and 0.3 < cot["cost_of_transport"] < 2.0, cot
+    res = residuals(tmp_path / "zero.pt", config, False, "slope_up", 0.0, trials=2, seconds=1.0)
+    assert res["mean_abs_rad"] == 0.0 and set(res["std_rad"]) == set(R.JOINT_NAMES)

@@ -39,17 +39,23 @@ PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "
          "obstacles": 90}
 
 
-def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trials: int, distance: float,
-             seconds: float, radius: float, seed: int = 0, student: bool = False, difficulty: float = 1.0,
-             terrain_seed: int = 1000, tile_size: float = 12.0) -> dict:
-    protocol = dict(terrain=terrain, difficulty=difficulty, seed=terrain_seed, tile_size=tile_size, curriculum=False,
-                    spawn_jitter=0.0, goal_distance=[distance, distance], goal_margin=0.0, goal_interval_s=seconds,
-                    episode_length_s=seconds + 1.0, push_interval_s=0.0, friction_range=[1.0, 1.0], payload_range=[0.0, 0.0])
+def protocol(terrain: str, difficulty: float, terrain_seed: int, tile_size: float, distance: float, seconds: float) -> dict:
+    """The evaluation's environment settings (module docstring): what every evaluation of a
+    high-level policy here runs on."""
+    return dict(terrain=terrain, difficulty=difficulty, seed=terrain_seed, tile_size=tile_size, curriculum=False,
+                spawn_jitter=0.0, goal_distance=[distance, distance], goal_margin=0.0, goal_interval_s=seconds,
+                episode_length_s=seconds + 1.0, push_interval_s=0.0, friction_range=[1.0, 1.0], payload_range=[0.0, 0.0])
+
+
+def policy_in_env(checkpoint: pathlib.Path, config: pathlib.Path, trials: int, settings: dict, seed: int = 0,
+                  student: bool = False):
+    """(environment of ``trials`` robots with ``settings``, deterministic act(obs) of the checkpoint):
+    a teacher's PPO checkpoint, or with ``student`` a distillation checkpoint on its noisy observations."""
     if student:
         from . import student as S
 
         cfg = S.load_config(config, trials)
-        cfg["teacher"]["env"].update(protocol)
+        cfg["teacher"]["env"].update(settings)
         env = S.make_env(cfg, seed)
         model = S.load_student(checkpoint, cfg, env).eval()
         h = model.initial_state(trials)
@@ -58,15 +64,22 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             nonlocal h
             a, h = model(obs["student"], h)
             return a
-    else:
-        from rsl_rl.runners import OnPolicyRunner
+        return env, act
+    from rsl_rl.runners import OnPolicyRunner
 
-        cfg = load_config(config, trials)
-        cfg["env"].update(protocol)
-        env = make_env(cfg, seed)
-        runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
-        runner.load(str(checkpoint), load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False})
-        act = runner.get_inference_policy()
+    cfg = load_config(config, trials)
+    cfg["env"].update(settings)
+    env = make_env(cfg, seed)
+    runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    runner.load(str(checkpoint), load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False})
+    return env, runner.get_inference_policy()
+
+
+def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trials: int, distance: float,
+             seconds: float, radius: float, seed: int = 0, student: bool = False, difficulty: float = 1.0,
+             terrain_seed: int = 1000, tile_size: float = 12.0) -> dict:
+    env, act = policy_in_env(checkpoint, config, trials,
+                             protocol(terrain, difficulty, terrain_seed, tile_size, distance, seconds), seed, student)
     obs = env.get_observations()
     fallen = np.zeros(trials, dtype=bool)
     first_reach = np.full(trials, np.nan)
