@@ -62,6 +62,7 @@ def read_cloud_xyz(msg: PointCloud2) -> np.ndarray:
 # period, so it keeps each one serialised and rewrites only the bytes of the values that change.
 
 _MARKS = (0x41, 0x5A)  # the bytes marked values are made of; the template's own values are all zero
+_MARK_ATTEMPTS = 5  # markings of a field before its bytes are taken not to be found
 
 
 def _step(obj, part: str):
@@ -117,20 +118,26 @@ class SerializedTemplate:
             start = end = None
             for path in paths:
                 old = _get(msg, path)
-                marked = []
-                for mark in _MARKS:
-                    _set(msg, path, _fill(old, dtypes[name], 1 if dt == np.bool_ else mark))
-                    marked.append(np.frombuffer(serialize_message(msg), np.uint8))
-                _set(msg, path, old)
-                if any(len(m) != len(base) for m in marked):
-                    raise RuntimeError(f"slot '{name}': field '{path}' changes the message's size")
-                # alignment padding is not cleared by the serialiser (it differs between calls), so
-                # a field's bytes are those that carry the marks, not those that differ
-                hits = (base == 0) & np.logical_and.reduce(
-                    [m == (1 if dt == np.bool_ else mark) for m, mark in zip(marked, _MARKS)])
-                changed = np.flatnonzero(hits)
                 n = (1 if np.isscalar(old) or isinstance(old, bool) else len(old)) * dt.itemsize
-                if len(changed) != n or changed[-1] - changed[0] + 1 != n or (end is not None and changed[0] != end):
+                # alignment padding is not cleared by the serialiser (it differs between calls), so
+                # a field's bytes are those that carry the marks, not those that differ. Padding can
+                # carry them too, by chance or left from the call before (the bridge failed to start
+                # 1 time in ~35 in the fault harness: "transforms.11.header.stamp.nanosec is not 4
+                # contiguous bytes"): marked again, the field's bytes carry the marks every time.
+                for _ in range(_MARK_ATTEMPTS):
+                    marked = []
+                    for mark in _MARKS:
+                        _set(msg, path, _fill(old, dtypes[name], 1 if dt == np.bool_ else mark))
+                        marked.append(np.frombuffer(serialize_message(msg), np.uint8))
+                    _set(msg, path, old)
+                    if any(len(m) != len(base) for m in marked):
+                        raise RuntimeError(f"slot '{name}': field '{path}' changes the message's size")
+                    hits = (base == 0) & np.logical_and.reduce(
+                        [m == (1 if dt == np.bool_ else mark) for m, mark in zip(marked, _MARKS)])
+                    changed = np.flatnonzero(hits)
+                    if len(changed) == n and changed[-1] - changed[0] + 1 == n and (end is None or changed[0] == end):
+                        break
+                else:
                     raise RuntimeError(f"slot '{name}': field '{path}' is not {n} contiguous bytes after the last")
                 start = changed[0] if start is None else start
                 end = changed[-1] + 1
