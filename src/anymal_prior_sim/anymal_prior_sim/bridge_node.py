@@ -70,6 +70,9 @@ SCHEMA: dict[str, Spec] = {
 
 _XYZW = [1, 2, 3, 0]  # geometry_msgs/Quaternion's field order, from MuJoCo's w, x, y, z
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# the period's state: kept 2 s for a subscriber that falls behind (a recorder starved of CPU for more
+# than 10 periods lost 5-9 periods of every state topic with depth 10; found by the fault harness)
+STATE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 # as tf2_ros' broadcasters and robot_state_publisher: /tf deep and volatile, the static ones latched
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -113,10 +116,10 @@ class SimBridge(Node):
         self.control_dt = timing.control_dt
         self._log_throttled = ThrottledLog(self)
 
-        self.pub_clock = self.create_publisher(Clock, "/clock", RELIABLE)
-        self.pub_joints = self.create_publisher(JointState, "/joint_states", RELIABLE)
-        self.pub_odom = self.create_publisher(Odometry, "/odom", RELIABLE)
-        self.pub_contacts = self.create_publisher(FootContacts, "/foot_contacts", RELIABLE)
+        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
+        self.pub_joints = self.create_publisher(JointState, "/joint_states", STATE_QOS)
+        self.pub_odom = self.create_publisher(Odometry, "/odom", STATE_QOS)
+        self.pub_contacts = self.create_publisher(FootContacts, "/foot_contacts", STATE_QOS)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", qos_profile_sensor_data)
         self.pub_cloud = self.create_publisher(PointCloud2, "/lidar/points", qos_profile_sensor_data)
         self.pub_map = self.create_publisher(ElevationMap, "/elevation_map", QoSProfile(depth=1))
