@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ElevationMap.msg"
   "msg/FootHeightScan.msg"
   "msg/FootContacts.msg"
+  "msg/BodyContacts.msg"
   "msg/SparseLidarScan.msg"
   "msg/PolicyState.msg"
   "srv/ResetRobot.srv"

@@ -4,11 +4,13 @@ Topics (frames per REP-105: odom -> base; stamps are simulation time, also publi
   pub /clock (rosgraph_msgs/Clock), /joint_states (sensor_msgs/JointState), /imu/data (sensor_msgs/Imu),
       /odom (nav_msgs/Odometry), /lidar/points (sensor_msgs/PointCloud2), /elevation_map
       (anymal_prior_msgs/ElevationMap), /foot_contacts (anymal_prior_msgs/FootContacts),
+      /sim/body_contacts (anymal_prior_msgs/BodyContacts: base, thighs, shanks; with each state),
       /tf (tf2_msgs/TFMessage: odom -> base and every joint, with each state), /tf_static (the feet and
       the LiDAR and IMU mounts, once, transient local), /robot_description (std_msgs/String: URDF
       generated from robot.py, transient local)
   sub /joint_targets (sensor_msgs/JointState: name + position only)
-  srv /sim/reset (anymal_prior_msgs/ResetRobot), /sim/set_terrain (anymal_prior_msgs/SetTerrain)
+  srv /sim/reset (anymal_prior_msgs/ResetRobot), /sim/set_terrain (anymal_prior_msgs/SetTerrain: name,
+      difficulty, seed and optionally the tile size and obstacle count, terrain.tile_geometry)
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import traceback
 
 import numpy as np
 import rclpy
-from anymal_prior_msgs.msg import ElevationMap, FootContacts
+from anymal_prior_msgs.msg import BodyContacts, ElevationMap, FootContacts
 from anymal_prior_msgs.srv import ResetRobot, SetTerrain
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -39,8 +41,8 @@ from .node_utils import ConfigError, ThrottledLog, declare_validated
 from .params import Spec
 from .ros_msgs import CloudSerializer, SerializedTemplate, TfSerializer, stamp, to_seconds
 from .sensors import ElevationMapSpec, LidarPattern
-from .simulator import SimConfig, Simulator
-from .terrain import TERRAIN_NAMES
+from .simulator import BODY_CONTACT_NAMES, SimConfig, Simulator
+from .terrain import TERRAIN_NAMES, tile_geometry
 
 NODE_NAME = "anymal_prior_sim_bridge"
 
@@ -120,6 +122,7 @@ class SimBridge(Node):
         self.pub_joints = self.create_publisher(JointState, "/joint_states", STATE_QOS)
         self.pub_odom = self.create_publisher(Odometry, "/odom", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContacts, "/foot_contacts", STATE_QOS)
+        self.pub_body_contacts = self.create_publisher(BodyContacts, "/sim/body_contacts", RELIABLE)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", qos_profile_sensor_data)
         self.pub_cloud = self.create_publisher(PointCloud2, "/lidar/points", qos_profile_sensor_data)
         self.pub_map = self.create_publisher(ElevationMap, "/elevation_map", QoSProfile(depth=1))
@@ -154,6 +157,9 @@ class SimBridge(Node):
         fc.header.frame_id = p["base_frame"]
         self._fc = SerializedTemplate(fc, {"stamp": stamp_slot, "in_contact": (("in_contact",), "?"),
                                            "normal_force": (("normal_force",), "f4")})
+        bc = BodyContacts(body_names=list(BODY_CONTACT_NAMES), in_contact=[False] * len(BODY_CONTACT_NAMES))
+        bc.header.frame_id = p["base_frame"]
+        self._bc = SerializedTemplate(bc, {"stamp": stamp_slot, "in_contact": (("in_contact",), "?")})
         self._cloud = CloudSerializer(p["lidar_frame"])
         em = ElevationMap(resolution=spec.resolution, size_x=spec.cells, size_y=spec.cells,
                           heights=[0.0] * (spec.cells * spec.cells))
@@ -241,7 +247,7 @@ class SimBridge(Node):
 
     def _set_terrain(self, req: SetTerrain.Request, res: SetTerrain.Response) -> SetTerrain.Response:
         try:
-            self.sim.set_terrain(req.name, req.difficulty, req.seed)
+            self.sim.set_terrain(req.name, req.difficulty, req.seed, tile_geometry(req.tile_size, req.obstacle_count))
         except ValueError as e:
             self.get_logger().error(f"/sim/set_terrain refused: {e}")
             res.success, res.message = False, str(e)
@@ -251,7 +257,9 @@ class SimBridge(Node):
             from .render import SceneRenderer
             self.renderer.close()
             self.renderer = SceneRenderer(self.sim.model, 640, 360)
-        res.success, res.message = True, f"terrain '{req.name}' difficulty {req.difficulty:g} seed {req.seed}"
+        tp = self.sim.config.terrain_params
+        res.success, res.message = True, (f"terrain '{req.name}' difficulty {req.difficulty:g} seed {req.seed}, "
+                                          f"{tp.tile_size:g} m tiles, {tp.obstacle_count[0]}-{tp.obstacle_count[1]} obstacles a tile")
         self._publish_state()
         return res
 
@@ -277,7 +285,7 @@ class SimBridge(Node):
 
     def _publish_state(self) -> None:
         st = stamp(self.sim.time)
-        for tpl in (self._clock, self._js, self._od, self._imu, self._fc):
+        for tpl in (self._clock, self._js, self._od, self._imu, self._fc, self._bc):
             tpl.set_stamp(st)
         self.pub_clock.publish(self._clock.serialized())
         js = self._js
@@ -304,6 +312,8 @@ class SimBridge(Node):
         fc = self._fc
         fc["in_contact"], fc["normal_force"] = self.sim.foot_contacts()
         self.pub_contacts.publish(fc.serialized())
+        self._bc["in_contact"] = self.sim.body_contacts()
+        self.pub_body_contacts.publish(self._bc.serialized())
 
     def _publish_map(self) -> None:
         centre, h = self.sim.elevation_map()

@@ -41,6 +41,9 @@ class BaseState:
     ang_vel_body: np.ndarray  # [rad/s] in the base frame
 
 
+# bodies with a touch sensor besides the feet (mjcf.TOUCH_SENSORS), as body_contacts() returns them
+BODY_CONTACT_NAMES: tuple[str, ...] = ("base",) + tuple(f"{leg}_THIGH" for leg in R.LEG_NAMES) + tuple(
+    f"{leg}_SHANK" for leg in R.LEG_NAMES)
 RESET_MARGIN_M = 5.0  # resets may land on the ground plane around the terrain, not kilometres away
 
 
@@ -62,8 +65,12 @@ class Simulator:
         self.set_terrain(self.config.terrain, self.config.difficulty, self.config.seed)
 
     # --- world ---------------------------------------------------------------------------
-    def set_terrain(self, name: str, difficulty: float, seed: int) -> None:
-        terrain = generate(name, difficulty, seed, self.config.terrain_params)  # raises before anything changes
+    def set_terrain(self, name: str, difficulty: float, seed: int, params: TerrainParams | None = None) -> None:
+        """Rebuild the world on a generated terrain; ``params`` (the generator's geometry, e.g.
+        ``terrain.tile_geometry``) replaces the configured one from then on."""
+        params = self.config.terrain_params if params is None else params
+        terrain = generate(name, difficulty, seed, params)  # raises before anything changes
+        self.config.terrain_params = params
         now = self.data.time if hasattr(self, "data") else 0.0
         self.terrain: Terrain = terrain
         self.model = build_model(terrain, self.config.timing, self.config.actuation)
@@ -74,6 +81,7 @@ class Simulator:
         self._act = _index(m.actuator(j).id for j in R.JOINT_NAMES)
         self._base = m.body("base").id
         self._foot_touch = np.array([m.sensor(f"{leg}_FOOT_touch").adr[0] for leg in R.LEG_NAMES])
+        self._body_touch = np.array([m.sensor(f"{b}_touch").adr[0] for b in BODY_CONTACT_NAMES])
         self._rot9 = np.zeros(9)
         self._imu = {k: (m.sensor(f"imu_{k}").adr[0], m.sensor(f"imu_{k}").dim[0]) for k in ("gyro", "acc", "quat")}
         self.lidar = LidarCaster(m, "lidar", self.config.lidar, terrain_top=float(max(terrain.cells.max(), terrain.verts.max())),
@@ -151,6 +159,11 @@ class Simulator:
         """
         force = self.data.sensordata[self._foot_touch].copy()
         return force > 1e-6, force
+
+    def body_contacts(self) -> np.ndarray:
+        """In contact [9] bool, ``BODY_CONTACT_NAMES`` order: the base's touch sensor (the training
+        environment's fall test) and the thighs' and shanks' (its collision terms)."""
+        return self.data.sensordata[self._body_touch] > 0
 
     def foot_positions(self) -> np.ndarray:
         return np.array([self.data.site(f).xpos for f in R.FOOT_NAMES])

@@ -11,8 +11,9 @@ ray casts exactly. All heights are >= 0 and stand on a ground plane at z = 0.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -53,6 +54,29 @@ class TerrainParams:
                                  f"multiple of resolution {self.resolution}")
         if round(self.tile_size / self.resolution) % 2:
             raise ValueError("terrain parameter 'tile_size' must be an even number of cells")
+
+
+TILE_SIZE_RANGE = (2.0, 100.0)  # [m] tiles a caller may ask for (/sim/set_terrain)
+MAX_OBSTACLES = 10_000
+
+
+def tile_geometry(tile_size: float = 0.0, obstacle_count: Sequence[int] = ()) -> TerrainParams:
+    """The generator's geometry with tiles of ``tile_size`` [m] holding ``obstacle_count`` (at
+    difficulty 0, at 1) high obstacles; 0 and empty keep the defaults. What /sim/set_terrain takes:
+    a ValueError names the field, the expected range and the value."""
+    default = TerrainParams()
+    lo, hi = TILE_SIZE_RANGE
+    if not (tile_size == 0.0 or (math.isfinite(tile_size) and lo <= tile_size <= hi)):
+        raise ValueError(f"tile_size: expected 0 (the default, {default.tile_size:g} m) or a size in [{lo:g}, {hi:g}] m, "
+                         f"got {tile_size!r}")
+    cells = tile_size / default.resolution
+    if tile_size and (abs(cells - round(cells)) > 1e-9 or round(cells) % 2):
+        raise ValueError(f"tile_size: expected an even number of {default.resolution:g} m cells, got {tile_size!r}")
+    count = tuple(int(c) for c in obstacle_count)
+    if count and (len(count) != 2 or not 0 <= count[0] <= count[1] <= MAX_OBSTACLES):
+        raise ValueError(f"obstacle_count: expected empty (the default, {list(default.obstacle_count)}) or [min, max] "
+                         f"with 0 <= min <= max <= {MAX_OBSTACLES}, got {list(count)}")
+    return replace(default, tile_size=float(tile_size or default.tile_size), obstacle_count=count or default.obstacle_count)
 
 
 @dataclass(frozen=True)
