@@ -7,7 +7,8 @@ anymal_prior_sim_bridge:
     terrain: mixed                 # flat, stairs_up, stairs_down, slope_up, slope_down, boxes, boxes_obstacles, obstacles, mixed, curriculum
     difficulty: 0.5                # 0 .. 1
     seed: 0
-    command_timeout_s: 0.5         # [s sim time] no valid target this long -> hold default stance
+    command_timeout_s: 0.1         # [s sim time] no valid target this long -> hold default stance (5 periods: holding a
+                                   # dead controller's last walking target for 0.5 s tipped the robot over on flat ground)
     lidar_enabled: true
     lidar_rate_hz: 10.0            # must divide the control rate
     lidar_azimuth_resolution_deg: 0.2   # VLP-16: 0.2 deg at 10 Hz (28,800 rays a scan)
