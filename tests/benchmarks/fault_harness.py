@@ -35,6 +35,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -47,6 +48,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -78,6 +80,7 @@ def _share_params(package: str, filename: str, node: str) -> dict:
 POLICY_MAX_AGE = float(_share_params("anymal_prior_policy", "policy.yaml", "anymal_prior_policy")["max_age_s"])
 COMMAND_TIMEOUT = float(_share_params("anymal_prior_sim", "bridge.yaml", "anymal_prior_sim_bridge")["command_timeout_s"])
 RELAYED = (*SENSOR_INPUTS, "/clock")  # what the policy consumes from the other nodes (/clock: use_sim_time)
+INTERRUPTED = threading.Event()  # Ctrl-C: the trial in progress ends (its processes stopped), no more start
 STOPPED_MODES = (PolicyState.MODE_SAFE_STOP, PolicyState.MODE_WAITING_FOR_INPUTS)
 GOING_MODES = (PolicyState.MODE_WALKING, PolicyState.MODE_GOAL_REACHED)
 
@@ -236,7 +239,7 @@ def free_domain(seed: int | None = None, listen_s: float = 1.0) -> int:
     order = np.random.default_rng(os.getpid() if seed is None else seed).permutation(np.arange(1, 101))
     for d in order[:20]:
         ctx = rclpy.Context()
-        rclpy.init(context=ctx, domain_id=int(d))
+        rclpy.init(context=ctx, domain_id=int(d), signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("fault_domain_probe", context=ctx)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
@@ -273,7 +276,7 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
     procs = {name: demo.start(cmd, logs[name], env) for name, cmd in cmds.items()}
     terrain = _terrains.setdefault(opt.terrain, T.generate(opt.terrain))
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
+    rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("fault_monitor", context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
@@ -283,6 +286,8 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
     dead: set[str] = set()  # processes the harness killed (not yet restarted)
 
     def spin(seconds: float = 0.02) -> None:
+        if INTERRUPTED.is_set():
+            raise RuntimeError("interrupted (Ctrl-C)")
         ex.spin_once(timeout_sec=seconds)
         for name, p in procs.items():
             if name not in dead and name != "record" and p.poll() is not None:
@@ -494,11 +499,14 @@ def main() -> int:
         ap.error(f"unknown faults {unknown}; known: {', '.join(FAULTS)}")
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    signal.signal(signal.SIGINT, lambda *_: INTERRUPTED.set())
     rows: list[Outcome] = []
     jsonl = (out / "trials.jsonl").open("w")
     for terrain in args.terrains:
         for name in names:
             for trial in range(args.trials):
+                if INTERRUPTED.is_set():
+                    break
                 opt = Options(terrain=terrain, student=args.student, lowlevel=args.lowlevel, goal_timeout=args.goal_timeout,
                               seed=args.seed, transports=args.transports)
                 t0 = time.monotonic()
