@@ -62,6 +62,7 @@ SCHEMA: dict[str, Spec] = {
 PATH_POINTS = 2000  # the path marker keeps this many points (5 cm apart: the last 100 m)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MAX_PENDING = 20
+CONTROL_DT = R.Timing().control_dt
 # the sensor inputs (with /clock under use_sim_time): what a relay between the nodes remaps
 # (tests/benchmarks/fault_harness.py)
 JOINT_STATES, ODOM, FOOT_SCAN, SPARSE_LIDAR = "/joint_states", "/odom", "/perception/foot_scan", "/perception/sparse_lidar"
@@ -242,7 +243,10 @@ class PolicyNode(Node):
             # match after /joint_states) and a lock-step recording irreproducible. A newer state
             # max_age_s ahead still releases it (realtime: the default stance is held while waiting).
             waited = self.odoms.newest > float("-inf") and time.monotonic() - arrived > self.p["pair_timeout_s"]
-            late = newest_js - t > self.p["max_age_s"] - 1e-6
+            # late: a joint state max_age_s newer came while its own inputs did not, and it has waited a
+            # control period (steady time) for them; a backlog the executor delivers at once (the
+            # node starved of CPU) holds every input right behind its joint states, not stale ones
+            late = newest_js - t > self.p["max_age_s"] - 1e-6 and time.monotonic() - arrived > CONTROL_DT
             if not (caught_up or waited or late or len(self.pending) > MAX_PENDING):
                 return
             self.pending.pop(0)
@@ -264,7 +268,10 @@ class PolicyNode(Node):
         else:
             near = self.odoms.nearest(t)
             scan = self.scans.nearest(t)
-            result = self.core.tick(item, near[1] if near else None, scan[1] if scan else None, self.sparse, self._latency_clock())
+            # the latency check on the newest joint state only: one with newer ones behind it is a
+            # backlog the next answer overtakes (a stall of this node), not the robot's input arriving late
+            now = self._latency_clock() if t >= self.last_js_stamp - 1e-9 else None
+            result = self.core.tick(item, near[1] if near else None, scan[1] if scan else None, self.sparse, now)
         if result.mode == Mode.SAFE_STOP:
             self.warn("warning", f"safe stop: {result.status}")
         self._publish(t, result)
