@@ -191,18 +191,19 @@ def summarise(terrain: str, difficulty: float, outcomes: list[dict]) -> dict:
 
 
 def table(rows: list[dict], training: dict[str, dict], paper: dict[str, int]) -> str:
-    head = ("| terrain | deployed: success | falls | time to goal [s] | final distance [m] | training env: success "
-            "| paper (student, of 100) |\n| --- | --- | --- | --- | --- | --- | --- |\n")
+    head = ("| terrain | deployed: success | falls | time to goal [s] | final distance [m] | training env: success | falls "
+            "| paper (student, of 100) |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n")
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     frac = lambda rs: f"{sum(t['success'] for t in rs)}/{sum(t['trials'] for t in rs)}" if rs else "-"  # noqa: E731
+    falls = lambda rs: str(sum(t["falls"] for t in rs)) if rs else "-"  # noqa: E731
     lines = []
     for r in rows:
         t = [training[r["terrain"]]] if r["terrain"] in training else []
         lines.append(f"| {r['terrain']} | {r['success']}/{r['trials']} | {r['falls']} | {fmt(r['time_to_goal_s'], '.1f')} | "
-                     f"{fmt(r['final_distance_m'], '.2f')} | {frac(t)} | {paper.get(r['terrain'], '-')} |")
+                     f"{fmt(r['final_distance_m'], '.2f')} | {frac(t)} | {falls(t)} | {paper.get(r['terrain'], '-')} |")
     tot = lambda key: sum(r[key] for r in rows)  # noqa: E731
-    lines.append(f"| total | {tot('success')}/{tot('trials')} | {tot('falls')} | | | "
-                 f"{frac([training[r['terrain']] for r in rows if r['terrain'] in training])} | |")
+    tt = [training[r["terrain"]] for r in rows if r["terrain"] in training]
+    lines.append(f"| total | {tot('success')}/{tot('trials')} | {tot('falls')} | | | {frac(tt)} | {falls(tt)} | |")
     return head + "\n".join(lines) + "\n"
 
 

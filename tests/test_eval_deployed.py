@@ -138,5 +138,5 @@ def test_deployed_evaluation_of_a_tiny_student_runs_end_to_end(tiny_exports, tmp
     assert abs(t["odom_samples"] - expected) <= 1 and abs(t["contact_samples"] - expected) <= 2, t
     assert t["policy_states"] >= expected - 2 and 2 in t["modes"], t  # ticked each period, walking (MODE_WALKING)
     table = (tmp_path / "out" / "table.md").read_text()
-    assert "| slope_up | " + f"{row['success']}/1 |" in table and "| 90 |" in table  # the paper's slope_up
+    assert "| slope_up | " + f"{row['success']}/1 | {row['falls']} |" in table and "| - | - | 90 |" in table  # no training env; the paper's
     assert "12 m tiles, 6-17 obstacles a tile" in run.stdout  # the bridge built eval_highlevel's tile

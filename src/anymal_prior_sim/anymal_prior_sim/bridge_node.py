@@ -122,7 +122,7 @@ class SimBridge(Node):
         self.pub_joints = self.create_publisher(JointState, "/joint_states", STATE_QOS)
         self.pub_odom = self.create_publisher(Odometry, "/odom", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContacts, "/foot_contacts", STATE_QOS)
-        self.pub_body_contacts = self.create_publisher(BodyContacts, "/sim/body_contacts", RELIABLE)
+        self.pub_body_contacts = self.create_publisher(BodyContacts, "/sim/body_contacts", STATE_QOS)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", qos_profile_sensor_data)
         self.pub_cloud = self.create_publisher(PointCloud2, "/lidar/points", qos_profile_sensor_data)
         self.pub_map = self.create_publisher(ElevationMap, "/elevation_map", QoSProfile(depth=1))
