@@ -373,8 +373,8 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
         t_recovered = None
         while w.now < t_goal + opt.goal_timeout:
             spin()
-            if w.states and w.states[-1][1] == PolicyState.MODE_GOAL_REACHED and w.states[-1][0] > t_fault:
-                break
+            if any(st[1] == PolicyState.MODE_GOAL_REACHED and st[0] > t_fault for st in w.states[-50:]):
+                break  # (any of the latest: a stop right after it leaves the goal reached but the mode not)
             if t_fell is None and fallen(terrain, w.odom[-1][1], w.odom[-1][2]):
                 t_fell = w.odom[-1][0]
             if t_fell is not None and w.now > t_fell + 1.0:
@@ -464,7 +464,7 @@ def _fmt(v, unit: str = "") -> str:
 
 
 COLUMNS = [("fault", "fault"), ("terrain", "terrain"), ("control", "control"), ("transports", "DDS"), ("trial", "#"), ("fault_sim_s", "at [s]"),
-           ("stop_s", "stop [s]"), ("stale_to_stop_s", "stale->stop [s]"), ("stance_s", "stance [s]"), ("fell", "fell"),
+           ("stop_s", "stop [s]"), ("stale_to_stop_s", "stale->stop [s]"), ("stance_s", "stance [s]"), ("fell", "fell"), ("fell_s", "fell@ [s]"),
            ("recover_s", "recover [s]"), ("reached", "goal"), ("reach_s", "goal [s]"), ("bag_complete", "bag complete"), ("clouds_after_fault", "clouds in bag"),
            ("no_hang", "clean exit"), ("error", "error")]
 
