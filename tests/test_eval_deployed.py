@@ -90,6 +90,20 @@ def test_bridge_takes_the_tile_geometry_and_publishes_body_contacts():
     assert "/sim/set_terrain refused: tile_size" in out and "exit code 0" in out, out
 
 
+def test_body_contacts_see_the_base_on_the_ground():
+    import mujoco
+
+    sim = Simulator(SimConfig(terrain="flat"))
+    assert not sim.body_contacts().any()  # standing
+    sim.data.qpos[2], sim.data.qpos[3:7] = 0.1, (0.0, 1.0, 0.0, 0.0)  # upside down, the base into the ground
+    mujoco.mj_forward(sim.model, sim.data)
+    assert list(sim.body_contacts()) == [True] + [False] * 8, dict(zip(BODY_CONTACT_NAMES, sim.body_contacts()))
+    sim.reset()
+    sim.data.qpos[2] = 0.1  # upright, too low: thighs and shanks on the ground, not the base
+    mujoco.mj_forward(sim.model, sim.data)
+    assert list(sim.body_contacts()) == [False] + [True] * 8, dict(zip(BODY_CONTACT_NAMES, sim.body_contacts()))
+
+
 def test_judge_fall_causes_and_outcome():
     terrain = generate("flat", 0.0, 0, TerrainParams())
     rule = ED.FallRule(0.25, 0.7)

@@ -157,9 +157,11 @@ class SimBridge(Node):
         fc.header.frame_id = p["base_frame"]
         self._fc = SerializedTemplate(fc, {"stamp": stamp_slot, "in_contact": (("in_contact",), "?"),
                                            "normal_force": (("normal_force",), "f4")})
-        bc = BodyContacts(body_names=list(BODY_CONTACT_NAMES), in_contact=[False] * len(BODY_CONTACT_NAMES))
-        bc.header.frame_id = p["base_frame"]
-        self._bc = SerializedTemplate(bc, {"stamp": stamp_slot, "in_contact": (("in_contact",), "?")})
+        # a message object, not a SerializedTemplate: marking its bool sequence after the string
+        # sequence failed 3 times in 20 starts of a test process (stray padding bytes), and nine
+        # bools convert and publish in ~8 us
+        self._bc = BodyContacts(body_names=list(BODY_CONTACT_NAMES), in_contact=[False] * len(BODY_CONTACT_NAMES))
+        self._bc.header.frame_id = p["base_frame"]
         self._cloud = CloudSerializer(p["lidar_frame"])
         em = ElevationMap(resolution=spec.resolution, size_x=spec.cells, size_y=spec.cells,
                           heights=[0.0] * (spec.cells * spec.cells))
@@ -285,7 +287,7 @@ class SimBridge(Node):
 
     def _publish_state(self) -> None:
         st = stamp(self.sim.time)
-        for tpl in (self._clock, self._js, self._od, self._imu, self._fc, self._bc):
+        for tpl in (self._clock, self._js, self._od, self._imu, self._fc):
             tpl.set_stamp(st)
         self.pub_clock.publish(self._clock.serialized())
         js = self._js
@@ -312,8 +314,9 @@ class SimBridge(Node):
         fc = self._fc
         fc["in_contact"], fc["normal_force"] = self.sim.foot_contacts()
         self.pub_contacts.publish(fc.serialized())
-        self._bc["in_contact"] = self.sim.body_contacts()
-        self.pub_body_contacts.publish(self._bc.serialized())
+        self._bc.header.stamp = st
+        self._bc.in_contact = self.sim.body_contacts().tolist()
+        self.pub_body_contacts.publish(self._bc)
 
     def _publish_map(self) -> None:
         centre, h = self.sim.elevation_map()
