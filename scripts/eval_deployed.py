@@ -395,8 +395,16 @@ def training_rows(args, out: pathlib.Path) -> tuple[dict[str, dict], str]:
                 "--trials", str(args.trials), "--distance", str(args.distance), "--seconds", str(args.seconds),
                 "--radius", str(args.radius), "--threads", str(args.threads)])
         path = out / "training_env" / "metrics.json"
-    rows = json.loads(path.read_text())["terrains"]
-    return {r["terrain"]: r for r in rows if r.get("difficulty", args.difficulty) == args.difficulty}, str(path)
+    data = json.loads(path.read_text())
+    theirs = data.get("protocol", {})
+    ours = {k: getattr(args, k) for k in ("trials", "distance", "seconds", "radius", "terrain_seed", "tile_size")}
+    ours["difficulty"] = [args.difficulty]
+    differ = sorted(k for k, v in ours.items() if theirs.get(k, v) != v or k not in theirs)
+    if differ:  # an evaluation under other conditions is still shown, named as such
+        what = ", ".join(f"{k} {theirs.get(k, 'unset')}" for k in differ)
+        print(f"[eval_deployed] {path}: another protocol ({what})", flush=True)
+    rows = {r["terrain"]: r for r in data["terrains"] if r.get("difficulty", args.difficulty) == args.difficulty}
+    return rows, str(path) + (f" (differs in {', '.join(differ)})" if differ else "")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -154,3 +154,20 @@ def test_deployed_evaluation_of_a_tiny_student_runs_end_to_end(tiny_exports, tmp
     table = (tmp_path / "out" / "table.md").read_text()
     assert "| slope_up | " + f"{row['success']}/1 | {row['falls']} |" in table and "| - | - | 90 |" in table  # no training env; the paper's
     assert "12 m tiles, 6-17 obstacles a tile" in run.stdout  # the bridge built eval_highlevel's tile
+
+
+def test_training_metrics_of_another_protocol_are_named_as_such(tmp_path, capsys):
+    import argparse
+
+    args = argparse.Namespace(student="", no_training_eval=False, trials=4, distance=5.0, seconds=20.0, radius=0.5,
+                              terrain_seed=1000, tile_size=12.0, difficulty=1.0)
+    rows = [{"terrain": "boxes", "difficulty": 1.0, "trials": 4, "success": 1, "falls": 2},
+            {"terrain": "boxes", "difficulty": 0.5, "trials": 4, "success": 3, "falls": 0}]
+    same = dict(vars(args), difficulty=[1.0])
+    for protocol, differ in ((same, ""), (dict(same, distance=4.5, trials=32), "distance, trials")):
+        path = tmp_path / "metrics.json"
+        path.write_text(json.dumps({"protocol": protocol, "terrains": rows}))
+        got, source = ED.training_rows(argparse.Namespace(**vars(args), training_metrics=str(path)), tmp_path)
+        assert got == {"boxes": rows[0]}  # the row of this difficulty
+        assert source.endswith(f"(differs in {differ})" if differ else str(path)), source
+    assert "another protocol (distance 4.5, trials 32)" in capsys.readouterr().out
