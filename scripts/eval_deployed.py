@@ -8,9 +8,10 @@ The bridge (lock-step: the world advances one period per answer of the policy, s
 depend on the machine's load), perception and the policy run as three processes, their command
 lines ``scripts/demo.py``'s ``stack_commands``: the policy in goal control with ``--student``, else
 in motion control. Per terrain type the bridge builds the held-out tile (``/sim/set_terrain``: name,
-difficulty, terrain seed, tile size and obstacle count); per trial it puts the robot at the trial's
-start (``/sim/reset``), a fresh policy process comes up (no state carried from the trial before),
-and once it stands on a current map the goal goes out on ``/goal_pose``. The trial runs
+difficulty, terrain seed, tile size and obstacle count); per trial a fresh policy process comes up
+(no state carried from the trial before), the bridge puts the robot at the trial's start
+(``/sim/reset``), and once the policy stands on a map of the new pose the goal goes out on
+``/goal_pose``. The trial runs
 ``--seconds`` of simulated time from the first policy state that holds the goal.
 
 The protocol is ``python -m anymal_prior_training.eval_highlevel``'s, imported, not restated: its
