@@ -72,7 +72,7 @@ def test_a_backlog_delivered_at_once_is_answered_without_a_stop():
             robot.probe.spin_for(0.05)
             if robot.tick().mode == PolicyState.MODE_STANDING:
                 break
-        t0, n = robot.t, 12  # 12 periods: the newest is more than max_age_s (0.2 s) ahead of the first
+        t0, n = robot.t, 10  # 10 periods (the policy's subscriptions keep 10): /clock 0.18 s ahead of the first
         stamps = [t0 + 0.02 * k for k in range(1, n + 1)]
         for t in stamps:
             clock.publish(Clock(clock=stamp(t)))
@@ -88,3 +88,24 @@ def test_a_backlog_delivered_at_once_is_answered_without_a_stop():
         robot.probe.spin_until(lambda: all(round(t, 6) in answers() for t in stamps), 10.0, "answers to the backlog")
         stopped = [(t, answers()[round(t, 6)].status) for t in stamps if answers()[round(t, 6)].mode == PolicyState.MODE_SAFE_STOP]
         assert not stopped, stopped
+
+
+def test_a_clock_that_stops_and_comes_back_does_not_fire_the_watchdog():
+    """Found by the fault harness (`clock_stop`): /clock stopped for 3 s while joint states kept
+    coming; when it came back the node's clock jumped and the watchdog ("no joint states for 3 s")
+    published a safe stop. Silence now counts on the node's clock and in steady time."""
+    with _policy(lowlevel_path=str(SHIPPED), control="motion", use_sim_time=True, watchdog_s=0.3) as (robot, _):
+        clock = robot.probe.node.create_publisher(Clock, "/clock", 10)
+        robot.probe.spin_until(lambda: clock.get_subscription_count() > 0, 30.0, "the policy's /clock subscription")
+        for _ in range(5):
+            clock.publish(Clock(clock=stamp(robot.t + 0.02)))
+            robot.probe.spin_for(0.05)
+            if robot.tick().mode == PolicyState.MODE_STANDING:
+                break
+        for _ in range(40):  # 0.8 s of joint states, /clock stopped
+            robot.tick()
+        clock.publish(Clock(clock=stamp(robot.t + 0.02)))  # back, 0.8 s on
+        robot.probe.spin_for(0.5)  # the watchdog's timer runs on the node's clock: it fires now if at all
+        s = robot.tick()
+        stops = [m.status for m in robot.states if "no joint states" in m.status]
+        assert not stops and s.mode == PolicyState.MODE_STANDING, (stops, s.status)

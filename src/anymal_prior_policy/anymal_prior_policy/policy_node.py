@@ -128,6 +128,7 @@ class PolicyNode(Node):
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, RELIABLE)
         self.create_subscription(String, "/policy/motion", self._on_motion, RELIABLE)
         self.last_joint_time = self.get_clock().now()
+        self.last_joint_steady = time.monotonic()
         self.create_timer(p["watchdog_s"] / 2, self._watchdog)
         # pairing waits are bounded in steady (wall) time, also under sim time: an input that never
         # comes (odometry lost) must not hold the joint state, and so the answer, back for long
@@ -140,6 +141,7 @@ class PolicyNode(Node):
     def _on_joints(self, msg: JointState) -> None:
         t = to_seconds(msg.header.stamp)
         self.last_joint_time = self.get_clock().now()
+        self.last_joint_steady = time.monotonic()
         if t < self.last_js_stamp - 1e-9:
             self.warn("warning", f"/joint_states stamp {t:.3f} older than the previous one ({self.last_js_stamp:.3f}): dropped")
             return
@@ -286,7 +288,9 @@ class PolicyNode(Node):
 
     def _watchdog(self) -> None:
         age = (self.get_clock().now() - self.last_joint_time).nanoseconds * 1e-9
-        if age > self.p["watchdog_s"] and self.core.mode not in (Mode.SAFE_STOP, Mode.WAITING_FOR_INPUTS):
+        # silent on the node's clock and in steady time: a /clock that stopped and came back jumps
+        # the node's clock while joint states kept coming (the fault harness: a stop every time)
+        if age > self.p["watchdog_s"] and time.monotonic() - self.last_joint_steady > self.p["watchdog_s"] and self.core.mode not in (Mode.SAFE_STOP, Mode.WAITING_FOR_INPUTS):
             self._publish(self._now(), self.core.force_stop(f"no joint states for {age:.2f} s"))
 
     def _publish(self, t: float, r: TickResult) -> None:
