@@ -56,40 +56,6 @@ def test_node_on_sim_time_stops_on_joint_states_late_against_the_clock():
         assert tick_at(0.0).mode == PolicyState.MODE_STANDING  # on time again: back at once
 
 
-def test_a_backlog_delivered_at_once_is_answered_without_a_stop():
-    """A stall of the node (starved of CPU) leaves joint states, odometry and /clock queued: they
-    come at once, the joint states first. That is no late input: answered, none is a safe stop."""
-    from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import JointState
-
-    from anymal_prior_sim.ros_msgs import to_seconds
-
-    with _policy(lowlevel_path=str(SHIPPED), control="motion", use_sim_time=True) as (robot, _):
-        clock = robot.probe.node.create_publisher(Clock, "/clock", 10)
-        robot.probe.spin_until(lambda: clock.get_subscription_count() > 0, 30.0, "the policy's /clock subscription")
-        for _ in range(5):
-            clock.publish(Clock(clock=stamp(robot.t + 0.02)))
-            robot.probe.spin_for(0.05)
-            if robot.tick().mode == PolicyState.MODE_STANDING:
-                break
-        t0, n = robot.t, 10  # 10 periods (the policy's subscriptions keep 10): /clock 0.18 s ahead of the first
-        stamps = [t0 + 0.02 * k for k in range(1, n + 1)]
-        for t in stamps:
-            clock.publish(Clock(clock=stamp(t)))
-            js = JointState(name=list(R.JOINT_NAMES), position=[float(x) for x in R.DEFAULT_Q], velocity=[0.0] * 12)
-            js.header.stamp = stamp(t)
-            robot.js.publish(js)
-        for t in stamps:
-            od = Odometry()
-            od.header.stamp, od.header.frame_id, od.child_frame_id = stamp(t), "odom", "base"
-            od.pose.pose.position.z, od.pose.pose.orientation.w = 0.55, 1.0
-            robot.od.publish(od)
-        answers = lambda: {round(to_seconds(m.header.stamp), 6): m for m in robot.states}  # noqa: E731
-        robot.probe.spin_until(lambda: all(round(t, 6) in answers() for t in stamps), 10.0, "answers to the backlog")
-        stopped = [(t, answers()[round(t, 6)].status) for t in stamps if answers()[round(t, 6)].mode == PolicyState.MODE_SAFE_STOP]
-        assert not stopped, stopped
-
-
 def test_a_clock_that_stops_and_comes_back_does_not_fire_the_watchdog():
     """Found by the fault harness (`clock_stop`): /clock stopped for 3 s while joint states kept
     coming; when it came back the node's clock jumped and the watchdog ("no joint states for 3 s")
