@@ -48,28 +48,11 @@ from anymal_prior_sim import robot as R  # noqa: E402
 PERIOD = R.Timing().control_dt
 
 
-class _Captured(Exception):
-    pass
-
-
 def protocol_defaults() -> dict:
-    """eval_highlevel's command-line defaults: its parser is the one owner of the protocol's numbers."""
-    from anymal_prior_training import eval_highlevel as E
+    """eval_highlevel's protocol: the one owner of its numbers."""
+    from anymal_prior_training.eval_highlevel import DEFAULTS, TERRAINS
 
-    parse, box = argparse.ArgumentParser.parse_args, {}
-
-    def grab(self, args=None, namespace=None):
-        box.update(vars(parse(self, ["--checkpoint", "", "--out", ""])))
-        raise _Captured
-
-    argparse.ArgumentParser.parse_args = grab
-    try:
-        E.main([])
-    except _Captured:
-        pass
-    finally:
-        argparse.ArgumentParser.parse_args = parse
-    return box
+    return dict(DEFAULTS, terrains=list(TERRAINS))
 
 
 @dataclass(frozen=True)
@@ -92,13 +75,12 @@ class FallRule:
 
     def causes(self, terrain, position: np.ndarray, quat_wxyz: np.ndarray) -> list[str]:
         """Why a pose [3] + orientation [4] counts as fallen ([] if it does not): 'low', 'tilt'."""
-        out = []
-        if position[2] - float(terrain.height_at(np.asarray(position[:2]))) < self.min_base_height:
-            out.append("low")
-        up = R.quat_wxyz_to_matrix(quat_wxyz)[2, 2]  # -g_z: projected gravity's z is -R[2, 2]
-        if up < math.sqrt(1.0 - self.max_tilt ** 2):
-            out.append("tilt")
-        return out
+        from anymal_prior_training.envs.highlevel_env import fall_causes
+
+        gravity = -R.quat_wxyz_to_matrix(quat_wxyz)[2, :]  # R^T (0, 0, -1)
+        low, tilt = fall_causes(position[2] - float(terrain.height_at(np.asarray(position[:2]))), gravity,
+                                self.min_base_height, self.max_tilt)
+        return [c for c, on in (("low", low), ("tilt", tilt)) if on]
 
 
 @dataclass
@@ -120,25 +102,10 @@ def training_trials(terrain: str, trials: int, difficulty: float, terrain_seed: 
     fall rule; the evaluation itself does not run."""
     from anymal_prior_training import config as cfgmod
     from anymal_prior_training import eval_highlevel as E
-    from anymal_prior_training import student as S
 
-    make, box = S.make_env, {}
-
-    def capture(cfg, seed=0):
-        box["env"], box["cfg"] = make(cfg, seed), cfg
-        raise _Captured
-
-    S.make_env = capture
-    try:
-        E.evaluate(pathlib.Path("-"), cfgmod.CONFIG_DIR / "student.yaml", terrain, trials, distance, seconds, radius,
-                   seed=seed, student=True, difficulty=difficulty, terrain_seed=terrain_seed, tile_size=tile_size)
-    except _Captured:
-        pass
-    finally:
-        S.make_env = make
-    if "env" not in box:
-        raise RuntimeError("eval_highlevel.evaluate no longer builds its environment through student.make_env")
-    env, e = box["env"], box["cfg"]["teacher"]["env"]
+    env, cfg = E.protocol_env(cfgmod.CONFIG_DIR / "student.yaml", trials,
+                              E.protocol(terrain, difficulty, terrain_seed, tile_size, distance, seconds), seed, student=True)
+    e = cfg["teacher"]["env"]
     q = env.state["qpos"]
     yaw = R.yaw_from_quat_wxyz(q[:, 3:7])
     out = [Trial(terrain, i, (float(q[i, 0]), float(q[i, 1])), float(yaw[i]), (float(env.goal[i, 0]), float(env.goal[i, 1])))
@@ -418,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "outputs" / "eval_deployed"))
     ap.add_argument("--terrains", nargs="+", default=list(E.TERRAINS), choices=E.TERRAINS)
     ap.add_argument("--trials", type=int, default=d["trials"], help="per terrain type")
-    ap.add_argument("--difficulty", type=float, default=d["difficulty"][0])
+    ap.add_argument("--difficulty", type=float, default=d["difficulty"])
     ap.add_argument("--terrain-seed", type=int, default=d["terrain_seed"])
     ap.add_argument("--tile-size", type=float, default=d["tile_size"])
     ap.add_argument("--distance", type=float, default=d["distance"])

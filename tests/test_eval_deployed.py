@@ -28,10 +28,10 @@ def test_protocol_is_eval_highlevels_and_the_bridge_builds_its_tile():
     from anymal_prior_training import eval_highlevel as E
     from anymal_prior_training import student as S
 
-    d = ED.protocol_defaults()  # the paper's conditions: eval_highlevel's defaults, from its own parser
+    d = ED.protocol_defaults()  # the paper's conditions: eval_highlevel's protocol
     sig = inspect.signature(E.evaluate).parameters
     assert (d["difficulty"], d["terrain_seed"], d["tile_size"]) == \
-        ([sig["difficulty"].default], sig["terrain_seed"].default, sig["tile_size"].default), d
+        (sig["difficulty"].default, sig["terrain_seed"].default, sig["tile_size"].default) == (1.0, 1000, 12.0), d
     assert (d["distance"], d["seconds"], d["radius"], d["terrains"]) == (5.0, 20.0, 0.5, list(E.TERRAINS)), d
     ts = ED.training_trials("boxes_obstacles", 3, 1.0, 1000, d["tile_size"], d["distance"], d["seconds"], d["radius"])
     assert len(ts.trials) == 3 and ts.obstacle_count == terrain_params(12.0).obstacle_count != TerrainParams().obstacle_count

@@ -39,6 +39,11 @@ PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "
          "obstacles": 90}
 
 
+# The protocol's numbers (module docstring); the command's defaults and every other evaluation read these.
+DEFAULTS = {"difficulty": 1.0, "terrain_seed": 1000, "tile_size": 12.0, "trials": 100, "distance": 5.0, "seconds": 20.0,
+            "radius": 0.5}
+
+
 def protocol(terrain: str, difficulty: float, terrain_seed: int, tile_size: float, distance: float, seconds: float) -> dict:
     """The evaluation's environment settings (module docstring): what every evaluation of a
     high-level policy here runs on."""
@@ -47,16 +52,29 @@ def protocol(terrain: str, difficulty: float, terrain_seed: int, tile_size: floa
                 episode_length_s=seconds + 1.0, push_interval_s=0.0, friction_range=[1.0, 1.0], payload_range=[0.0, 0.0])
 
 
-def policy_in_env(checkpoint: pathlib.Path, config: pathlib.Path, trials: int, settings: dict, seed: int = 0,
-                  student: bool = False):
-    """(environment of ``trials`` robots with ``settings``, deterministic act(obs) of the checkpoint):
-    a teacher's PPO checkpoint, or with ``student`` a distillation checkpoint on its noisy observations."""
+def protocol_env(config: pathlib.Path, trials: int, settings: dict, seed: int = 0, student: bool = False):
+    """(environment of ``trials`` robots with ``settings``, its config): the teacher's, or with
+    ``student`` distillation's (noisy student observations). Its starts, headings and goals are the
+    trials' (the deployed-path evaluation replays them)."""
     if student:
         from . import student as S
 
         cfg = S.load_config(config, trials)
         cfg["teacher"]["env"].update(settings)
-        env = S.make_env(cfg, seed)
+        return S.make_env(cfg, seed), cfg
+    cfg = load_config(config, trials)
+    cfg["env"].update(settings)
+    return make_env(cfg, seed), cfg
+
+
+def policy_in_env(checkpoint: pathlib.Path, config: pathlib.Path, trials: int, settings: dict, seed: int = 0,
+                  student: bool = False):
+    """(environment of ``trials`` robots with ``settings``, deterministic act(obs) of the checkpoint):
+    a teacher's PPO checkpoint, or with ``student`` a distillation checkpoint on its noisy observations."""
+    env, cfg = protocol_env(config, trials, settings, seed, student)
+    if student:
+        from . import student as S
+
         model = S.load_student(checkpoint, cfg, env).eval()
         h = model.initial_state(trials)
 
@@ -67,9 +85,6 @@ def policy_in_env(checkpoint: pathlib.Path, config: pathlib.Path, trials: int, s
         return env, act
     from rsl_rl.runners import OnPolicyRunner
 
-    cfg = load_config(config, trials)
-    cfg["env"].update(settings)
-    env = make_env(cfg, seed)
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
     runner.load(str(checkpoint), load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False})
     return env, runner.get_inference_policy()
@@ -77,7 +92,7 @@ def policy_in_env(checkpoint: pathlib.Path, config: pathlib.Path, trials: int, s
 
 def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trials: int, distance: float,
              seconds: float, radius: float, seed: int = 0, student: bool = False, difficulty: float = 1.0,
-             terrain_seed: int = 1000, tile_size: float = 12.0) -> dict:
+             terrain_seed: int = DEFAULTS["terrain_seed"], tile_size: float = DEFAULTS["tile_size"]) -> dict:
     env, act = policy_in_env(checkpoint, config, trials,
                              protocol(terrain, difficulty, terrain_seed, tile_size, distance, seconds), seed, student)
     obs = env.get_observations()
@@ -115,14 +130,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--student", action="store_true", help="the checkpoint is a distillation checkpoint")
     ap.add_argument("--out", required=True)
     ap.add_argument("--terrains", nargs="+", default=list(TERRAINS))
-    ap.add_argument("--difficulty", type=float, nargs="+", default=[1.0],
+    ap.add_argument("--difficulty", type=float, nargs="+", default=[DEFAULTS["difficulty"]],
                     help="terrain difficulties (1.0: the paper's 0.25 m stairs and 24 deg slopes; the curriculum's levels: 0 0.25 0.5 0.75 1)")
-    ap.add_argument("--terrain-seed", type=int, default=1000, help="terrain seed (training's course uses 0)")
-    ap.add_argument("--tile-size", type=float, default=12.0)
-    ap.add_argument("--trials", type=int, default=100)
-    ap.add_argument("--distance", type=float, default=5.0)
-    ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--radius", type=float, default=0.5)
+    ap.add_argument("--terrain-seed", type=int, default=DEFAULTS["terrain_seed"], help="terrain seed (training's course uses 0)")
+    ap.add_argument("--tile-size", type=float, default=DEFAULTS["tile_size"])
+    ap.add_argument("--trials", type=int, default=DEFAULTS["trials"])
+    ap.add_argument("--distance", type=float, default=DEFAULTS["distance"])
+    ap.add_argument("--seconds", type=float, default=DEFAULTS["seconds"])
+    ap.add_argument("--radius", type=float, default=DEFAULTS["radius"])
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)

@@ -61,6 +61,13 @@ def terrain_params(tile_size: float) -> TerrainParams:
     return TerrainParams(tile_size=tile_size, obstacle_count=tuple(int(round(c * scale)) for c in p.obstacle_count))
 
 
+def fall_causes(height: np.ndarray, gravity: np.ndarray, min_base_height: float, max_tilt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(low, tilted) [...] of bases ``height`` [...] above the terrain under them with projected
+    gravity [..., 3]: the termination rule with the base's touch sensor (a fall is low | tilted |
+    base contact); the deployed-path evaluation judges by it too."""
+    return height < min_base_height, -gravity[..., 2] < np.sqrt(1.0 - max_tilt ** 2)
+
+
 def goal_in_base(goal_xy: np.ndarray, base_xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Goals [N, 2] in the yaw-aligned base frame, as ``policy_core.goal_in_base`` for one robot."""
     d = goal_xy - base_xy
@@ -198,9 +205,9 @@ class HighLevelEnv(VecEnv):
         base = base_frame(s)
         foot_vel = (s["foot_pos"] - self.last_foot_pos) / self.dt
         steps = self.episode_length_buf.numpy()
-        tilted = -base["gravity"][:, 2] < np.sqrt(1.0 - e["max_tilt"] ** 2)
         ground = self.worlds.height_at(s["qpos"][:, None, :2], self.tile_of)[:, 0]
-        fell = (s["qpos"][:, 2] - ground < e["min_base_height"]) | tilted | s["base_contact"]
+        low, tilted = fall_causes(s["qpos"][:, 2] - ground, base["gravity"], e["min_base_height"], e["max_tilt"])
+        fell = low | tilted | s["base_contact"]
         time_out = steps >= self.max_episode_length
         goal_b = goal_in_base(self.goal, s["qpos"][:, :2], R.yaw_from_quat_wxyz(s["qpos"][:, 3:7]))
         time_left = (self.goal_start + self.goal_steps - steps) * self.dt
@@ -224,6 +231,10 @@ class HighLevelEnv(VecEnv):
         if len(ids):
             extras["log"].update(self.rewards.pop_episode_sums(ids, steps[ids] * self.dt))
             extras["log"]["Episode/fall_rate"] = float(fell[ids].mean())
+            if fell[ids].any():  # what ended the falls (one fall may meet several)
+                f = ids[fell[ids]]
+                extras["log"].update({"Fall/low": float(low[f].mean()), "Fall/tilt": float(tilted[f].mean()),
+                                      "Fall/base_contact": float(s["base_contact"][f].mean())})
             extras["log"]["Episode/goal_distance"] = float(np.linalg.norm(goal_b[ids], axis=-1).mean())
             if self.curriculum is not None:
                 self.curriculum.update(ids, CurriculumOutcome(fell[ids], self.goals_given[ids], self.goals_reached[ids]))
