@@ -377,7 +377,9 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
                 break  # (any of the latest: a stop right after it leaves the goal reached but the mode not)
             if t_fell is None and fallen(terrain, w.odom[-1][1], w.odom[-1][2]):
                 t_fell = w.odom[-1][0]
-            if t_fell is not None and w.now > t_fell + 1.0:
+            # a fall ends the trial 1 s on, not before 1 s after the fault's end (its recovery is measured);
+            # a trial that ends on recovery (tests) goes on through a fall
+            if t_fell is not None and opt.end_after_recovery_s <= 0 and w.now > max(t_fell, t_end) + 1.0:
                 break
             if opt.end_after_recovery_s > 0 and t_recovered is None:
                 stops = [s for s in w.states if s[0] > t_fault and s[1] in STOPPED_MODES]
