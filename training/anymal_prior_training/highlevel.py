@@ -51,6 +51,7 @@ ENV_SCHEMA = {
     "nominal": Spec(str, choices=("goal_steered", "walk_forward")), "curriculum": Spec(bool),
     "start_level": Spec(int, 0, 100), "reach_radius": Spec(float, 0.0, 10.0), "goal_margin": Spec(float, 0.0, 5.0),
     "tile_size": Spec(float, 2.0, 100.0), "worlds": Spec(str, choices=("tiles", "course")),
+    "curriculum_levels": Spec(int, 1, 50), "step_height": Spec(list, 0.0, 1.0, item=float, min_len=2),
 }
 
 

@@ -13,6 +13,8 @@ env:
   tile_size: 10.0              # [m] the generator's tiles
   worlds: tiles                # each robot steps in a world of its own tile, or all in one world of the whole course
   curriculum: true             # each terrain type's tiles as levels, easiest first (tile_worlds.Curriculum)
+  curriculum_levels: 10        # the course's rows of difficulty 0..1 (legged_gym's 10; the paper evaluates 5)
+  step_height: [0.02, 0.25]    # [m] stairs at difficulty 0 and 1 (generator: 0.05): the prior alone trips on 3-5 cm steps, climbs 2 cm ones
   start_level: 1               # robots start on levels 0..start_level
   difficulty: 0.5              # of every tile, where the course has one difficulty (a single tile, mixed)
   seed: 0

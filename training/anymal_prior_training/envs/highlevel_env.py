@@ -52,13 +52,15 @@ from .tile_worlds import Curriculum, CurriculumOutcome, TileWorlds
 LATENT_SIZE, RESIDUAL_SIZE = (size for _, size in HIGHLEVEL_ACTION)
 
 
-def terrain_params(tile_size: float) -> TerrainParams:
+def terrain_params(tile_size: float, levels: int | None = None, step_height: tuple[float, float] | None = None) -> TerrainParams:
     """The generator's geometry with tiles of ``tile_size`` (the evaluation's are larger, so that
-    a 5 m goal stays on the tile): the obstacle count grows with the tile's area, so their density
-    is the training tiles'."""
+    a 5 m goal stays on the tile: the obstacle count grows with the tile's area, so their density
+    is the training tiles'), the curriculum course's ``levels`` and the stairs' ``step_height`` at
+    difficulty 0 and 1 (the generator's where None)."""
     p = TerrainParams()
     scale = (tile_size / p.tile_size) ** 2
-    return TerrainParams(tile_size=tile_size, obstacle_count=tuple(int(round(c * scale)) for c in p.obstacle_count))
+    return TerrainParams(tile_size=tile_size, obstacle_count=tuple(int(round(c * scale)) for c in p.obstacle_count),
+                         curriculum_levels=levels or p.curriculum_levels, step_height=tuple(step_height or p.step_height))
 
 
 def fall_causes(height: np.ndarray, gravity: np.ndarray, min_base_height: float, max_tilt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -124,7 +126,7 @@ class HighLevelEnv(VecEnv):
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self.rng = np.random.default_rng(seed)
         self.prior = prior
-        self.terrain_params = terrain_params(e["tile_size"])
+        self.terrain_params = terrain_params(e["tile_size"], e["curriculum_levels"], e["step_height"])
         if 4 * prior.channels != LATENT_SIZE:
             raise ConfigError(f"the prior has {prior.channels} latent channels; the high-level action holds {LATENT_SIZE // 4}")
         self.terrain = generate(e["terrain"], e["difficulty"], e["seed"], self.terrain_params)
