@@ -3,7 +3,7 @@
   python -m anymal_prior_training.teacher_progress training/artifacts/teacher/logs/s15a.log.gz ... --out progress.png
 
 Each log is one run resumed from the last; wall time adds up across them. Plots the mean
-curriculum level of each terrain type (0: easiest, 4: the paper's difficulty 1.0), the share of
+curriculum level of each terrain type (0: easiest; the top level is the paper's difficulty 1.0), the share of
 goal intervals that ended within the reach radius and the fall rate of ended episodes, smoothed;
 prints the last values.
 """
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     for key in levels:
         axes[0].plot(hours, smooth(run[key]), label=key.split("/")[1])
         print(f"{key.split('/')[1]:16s} mean level {np.nanmean(run[key][-args.smooth:]):.2f}")
-    axes[0].set(xlabel="training wall time [h]", ylabel="mean curriculum level", title="terrain curriculum (4 = difficulty 1.0)")
+    axes[0].set(xlabel="training wall time [h]", ylabel="mean curriculum level", title="terrain curriculum (top level = difficulty 1.0)")
     axes[0].legend(fontsize=7)
     axes[1].plot(hours, smooth(run["reached"]), label="goals reached (of intervals ended)")
     axes[1].plot(hours, smooth(run["fall"]), label="falls (of episodes ended)")
