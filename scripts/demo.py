@@ -50,11 +50,13 @@ def stop(p: subprocess.Popen, timeout: float = 20.0) -> int:
 
 
 def stack_commands(out: pathlib.Path, lowlevel: str, student: str = "", mode: str = "realtime", terrain: str = "",
-                   video: bool = True, policy_ros_args: tuple[str, ...] = ()) -> dict[str, list[str]]:
+                   video: bool = True, policy_ros_args: tuple[str, ...] = (),
+                   bridge_ros_args: tuple[str, ...] = ()) -> dict[str, list[str]]:
     """The demo's four processes as `ros2 run` command lines, in start order: the bag recorder
     (into ``out/bag``), the bridge, perception and the policy (goal control with a student, else
     motion control). ``terrain`` '' picks the demo's (mixed with a student, else flat);
-    ``policy_ros_args`` go after the policy's parameters (e.g. remappings ``-r a:=b``)."""
+    ``policy_ros_args`` / ``bridge_ros_args`` go after the policy's / bridge's parameters (e.g.
+    remappings ``-r a:=b``, ``-p key:=value``)."""
     control = "goal" if student else "motion"
     terrain = terrain or ("mixed" if student else "flat")
     video_args = ["-p", f"video_path:={out / 'run.mp4'}", "-p", "video_fps:=10.0"] if video else []
@@ -64,7 +66,7 @@ def stack_commands(out: pathlib.Path, lowlevel: str, student: str = "", mode: st
     return {
         "record": [ros2_run_path("anymal_prior_sim", "record_bag"), str(out / "bag"), "--until-gone", "--discovery-timeout", "30"],
         "bridge": [ros2_run_path("anymal_prior_sim", "bridge"), "--ros-args", "-p", f"mode:={mode}", "-p", f"terrain:={terrain}",
-                   *video_args, "-p", "use_sim_time:=false"],
+                   *video_args, "-p", "use_sim_time:=false", *bridge_ros_args],
         "perception": [ros2_run_path("anymal_prior_policy", "perception"), "--ros-args", "-p", "use_sim_time:=true"],
         "policy": [ros2_run_path("anymal_prior_policy", "policy"), *policy, *policy_ros_args],
     }

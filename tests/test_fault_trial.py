@@ -21,11 +21,11 @@ STUDENT = pathlib.Path(__file__).resolve().parents[1] / "training" / "artifacts"
 def test_perception_killed_and_restarted_gives_a_safe_stop_then_recovery(tmp_path):
     # the trial ends 0.5 s after the policy walks again; the untrained-for-flat student may fall on
     # its own, which this test does not judge (the harness's table reports it)
-    # Fast DDS's default transports (shared memory + UDP): on UDPv4 alone, in about half the trials the
-    # bridge's clouds (fragmented, best effort) reached no subscriber after the SIGKILL, the restarted
-    # node never got one and the policy stayed stopped (docs/faults.md)
+    # clouds of 2 deg azimuth (46 kB: one datagram): the full clouds (460 kB, sent in fragments, best
+    # effort) reached no subscriber after the SIGKILL in some trials, the restarted node never got one
+    # and the policy stayed stopped (docs/faults.md, "Open")
     opt = H.Options(terrain="flat", student=str(STUDENT), goal_timeout=30.0, fault_window=(1.0, 1.5), end_after_recovery_s=0.5,
-                    transports="DEFAULT")
+                    bridge_params=("lidar_azimuth_resolution_deg:=2.0",))
     r = H.run_trial(H.FAULTS["perception_kill"], 0, tmp_path, opt, domain=H.free_domain(unique_domain_id()))
     logs = "\n".join(f"--- {p.name}\n{p.read_text()[-3000:]}" for p in sorted(tmp_path.glob("*.log")))
     assert not r.error, r.error + "\n" + logs

@@ -126,6 +126,7 @@ class Options:
     exit_timeout: float = 15.0       # [wall s] after SIGINT
     end_after_recovery_s: float = 0.0  # > 0: end the trial this long after recovering (tests)
     transports: str = ""             # FASTDDS_BUILTIN_TRANSPORTS for the stack ('' = as the environment has it)
+    bridge_params: tuple[str, ...] = ()  # extra bridge parameters, "key:=value"
     seed: int = 0
 
 
@@ -268,7 +269,8 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
     remap: tuple[str, ...] = ()
     if fault.kind == "relay":
         remap = tuple(x for t in RELAYED for x in ("-r", f"{t}:=/relay{t}"))
-    cmds = demo.stack_commands(out, opt.lowlevel, opt.student, "realtime", opt.terrain, video=False, policy_ros_args=remap)
+    cmds = demo.stack_commands(out, opt.lowlevel, opt.student, "realtime", opt.terrain, video=False, policy_ros_args=remap,
+                               bridge_ros_args=tuple(x for kv in opt.bridge_params for x in ("-p", kv)))
     if fault.kind == "relay":
         cmds = {"relay": [ros2_run_path("anymal_prior_sim", "fault_relay"), "--topics", *RELAYED, "--seed", str(opt.seed + trial)],
                 **cmds}
@@ -494,6 +496,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--transports", default=os.environ.get("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),
                     help="FASTDDS_BUILTIN_TRANSPORTS for the stack (default: as make demo, UDPv4; DEFAULT: shared memory + UDP)")
+    ap.add_argument("--bridge-param", action="append", default=[], metavar="KEY:=VALUE",
+                    help="an extra bridge parameter (repeatable), e.g. lidar_azimuth_resolution_deg:=2.0")
     args = ap.parse_args()
     names = list(FAULTS) if args.faults == ["all"] else args.faults
     unknown = [n for n in names if n not in FAULTS]
@@ -510,7 +514,7 @@ def main() -> int:
                 if INTERRUPTED.is_set():
                     break
                 opt = Options(terrain=terrain, student=args.student, lowlevel=args.lowlevel, goal_timeout=args.goal_timeout,
-                              seed=args.seed, transports=args.transports)
+                              seed=args.seed, transports=args.transports, bridge_params=tuple(args.bridge_param))
                 t0 = time.monotonic()
                 r = run_trial(FAULTS[name], trial, out / f"{terrain}_{name}_{trial}", opt, domain=free_domain())
                 rows.append(r)
