@@ -111,7 +111,7 @@ class Perception(Node):
         self._scan_samples: tuple[np.ndarray, bool] | None = None  # (sample points [4, P, 3] in odom, valid)
         if p["publish_markers"]:
             self.pub_map_points = self.create_publisher(PointCloud2, "/perception/map_points", QoSProfile(depth=1))
-            self._map_cloud, self._map_drawn = CloudSerializer(p["odom_frame"]), None
+            self._map_points, self._map_drawn = CloudSerializer(p["odom_frame"]), None
         self._outputs = 0
         self.get_logger().info(f"foot scans of {self.pattern.points_per_foot} samples/foot from "
                                f"{p['terrain_source']}; sparse LiDAR {self.cone.num_azimuth}x{self.cone.num_elevation}")
@@ -226,7 +226,7 @@ class Perception(Node):
         if self.map is not None and self.map[0] != self._map_drawn:  # each map once
             t_map, grid, _ = self.map
             xyz = markers.map_cells(grid.heights, grid.centre, grid.resolution)
-            self.pub_map_points.publish(self._map_cloud.serialize(xyz, np.zeros(len(xyz), np.uint16), t_map))
+            self.pub_map_points.publish(self._map_points.serialize(xyz, np.zeros(len(xyz), np.uint16), t_map))
             self._map_drawn = t_map
 
     # --- outputs ----------------------------------------------------------------------------
