@@ -28,6 +28,20 @@ def prior():
     return FrozenPrior(PRIOR)
 
 
+def _zero_checkpoint(cfg: dict, prior, path) -> None:
+    """A teacher checkpoint whose actor outputs zeros: the nominal latent, no residual."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    from anymal_prior_training.lowlevel import runner_config
+
+    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    with torch.no_grad():
+        for name, p in runner.alg.actor.named_parameters():
+            if name.startswith("mlp.6"):
+                p.zero_()
+    runner.save(str(path))
+
+
 def _cfg(**env):
     cfg = load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", num_envs=4)
     cfg["env"].update({"terrain": "flat", "push_interval_s": 0.0, "payload_range": [0.0, 0.0], **env})
@@ -127,22 +141,13 @@ def test_bad_configs_name_the_key(prior):
 
 
 def test_goal_reaching_evaluation_counts_successes_and_falls(prior, tmp_path):
-    """eval_highlevel on a checkpoint whose actor outputs zeros (the nominal walk, straight ahead)."""
-    from rsl_rl.runners import OnPolicyRunner
-
+    """eval_highlevel on a checkpoint whose actor outputs zeros (the goal-steered nominal)."""
     from anymal_prior_training.eval_highlevel import evaluate
-    from anymal_prior_training.lowlevel import runner_config
 
-    cfg = _cfg(nominal="walk_forward")
-    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
-    with torch.no_grad():
-        for name, p in runner.alg.actor.named_parameters():
-            if name.startswith("mlp.6"):
-                p.zero_()
-    runner.save(str(tmp_path / "zero.pt"))
+    _zero_checkpoint(_cfg(), prior, tmp_path / "zero.pt")
     config = cfgmod.CONFIG_DIR / "highlevel_run.yaml"
     near = evaluate(tmp_path / "zero.pt", config, "flat", trials=4, distance=0.3, seconds=1.0, radius=1.0)
-    assert (near["success"], near["falls"]) == (4, 0)  # 0.3 m away, then 1 s of the 0.58 m/s walk: < 0.9 m
+    assert (near["success"], near["falls"]) == (4, 0)  # 0.3 m away: it turns to it and stands, well within 1 m
     far = evaluate(tmp_path / "zero.pt", config, "flat", trials=4, distance=4.0, seconds=1.0, radius=0.5)
     assert far["success"] == 0 and far["final_distance_m"]["mean"] > 3.0
 
@@ -224,18 +229,9 @@ def test_the_teacher_export_acts_as_its_checkpoint(prior, tmp_path):
 def test_paper_figures_measure_a_zero_action_policy(prior, tmp_path):
     """The CoT figure's robots follow the moving goal at the nominal's speed; a zero action adds
     no residual at any level."""
-    from rsl_rl.runners import OnPolicyRunner
-
-    from anymal_prior_training.lowlevel import runner_config
     from anymal_prior_training.paper_figures import cost_of_transport, residuals
 
-    cfg = _cfg()
-    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
-    with torch.no_grad():
-        for name, p in runner.alg.actor.named_parameters():
-            if name.startswith("mlp.6"):
-                p.zero_()
-    runner.save(str(tmp_path / "zero.pt"))
+    _zero_checkpoint(_cfg(), prior, tmp_path / "zero.pt")
     config = cfgmod.CONFIG_DIR / "highlevel_run.yaml"
     cot = cost_of_transport(tmp_path / "zero.pt", config, False, 1.0, trials=2, seconds=4.0)
     assert cot["falls"] == 0 and 0.4 < cot["speed_m_s"] < 0.8 and 0.3 < cot["cost_of_transport"] < 2.0, cot
