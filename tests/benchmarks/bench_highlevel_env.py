@@ -1,7 +1,7 @@
 """Benchmark: the high-level teacher's environment step, how much of it is physics, and bare physics
 on the same worlds, for tile worlds and for one world of the whole course, in one run.
 
-Run: source scripts/env.sh && python tests/benchmarks/bench_highlevel_env.py [--num-envs 64] [--threads 1] [--steps 96] [--worlds both]
+Run: source scripts/env.sh && python tests/benchmarks/bench_highlevel_env.py [--num-envs 64] [--threads 1] [--steps 96] [--worlds both] [--set env.KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -24,11 +24,12 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=96)
     ap.add_argument("--terrain", default=None, help="default: the config's")
     ap.add_argument("--worlds", choices=("tiles", "course", "both"), default="both")
+    ap.add_argument("--set", nargs="*", default=[], metavar="env.KEY=VALUE", help="config overrides, e.g. env.curriculum_levels=5")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     for worlds in (("tiles", "course") if args.worlds == "both" else (args.worlds,)):
         cfg = load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", args.num_envs,
-                          [f"env.nthread={args.threads}", f"env.worlds={worlds}"])
+                          [f"env.nthread={args.threads}", f"env.worlds={worlds}", *args.set])
         if args.terrain:
             cfg["env"]["terrain"] = args.terrain
         measure(cfg, args)
