@@ -53,5 +53,6 @@ def test_a_joint_state_whose_perception_never_comes_stops_one_period_after_it_is
         probe.spin_until(lambda: answered(first), 5.0, "the answer to the first joint state without a scan")
         stop = answered(first)[-1]
         assert stop.mode == PolicyState.MODE_SAFE_STOP and "no perception" in stop.status, stop.status
-        targets = [m for m in robot.targets if abs(to_seconds(m.header.stamp) - first) < 1e-6]
-        assert targets and np.allclose(targets[-1].position, R.DEFAULT_Q)
+        targets = lambda: [m for m in robot.targets if abs(to_seconds(m.header.stamp) - first) < 1e-6]  # noqa: E731
+        probe.spin_until(targets, 5.0, "the joint targets of that answer")  # its own topic: it may come after the state
+        assert np.allclose(targets()[-1].position, R.DEFAULT_Q)
