@@ -38,7 +38,8 @@ def start(cmd: list[str], log: pathlib.Path, env: dict) -> subprocess.Popen:
     return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=env)
 
 
-def stop(p: subprocess.Popen, timeout: float = 20.0) -> int:
+def stop(p: subprocess.Popen, timeout: float = 20.0) -> int | None:
+    """SIGINT; the exit code, or None if it had to be killed after ``timeout`` (a hang)."""
     if p.poll() is None:
         p.send_signal(signal.SIGINT)
         try:
@@ -46,6 +47,7 @@ def stop(p: subprocess.Popen, timeout: float = 20.0) -> int:
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+            return None
     return p.returncode
 
 

@@ -426,12 +426,12 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
                 p = procs[name]
                 if p.poll() is None:
                     os.kill(p.pid, signal.SIGCONT)  # in case a freeze was cut short
-                rc = _stop(p, opt.exit_timeout)
+                rc = demo.stop(p, opt.exit_timeout)
                 res.exits[name] = rc
         try:
             res.exits["record"] = procs["record"].wait(30)
         except subprocess.TimeoutExpired:
-            res.exits["record"] = _stop(procs["record"], opt.exit_timeout)
+            res.exits["record"] = demo.stop(procs["record"], opt.exit_timeout)
         res.no_hang = all(rc is not None for rc in res.exits.values())
     last = bridge_last_time(logs["bridge"])
     if (out / "bag" / "metadata.yaml").is_file() and last is not None:
@@ -442,19 +442,6 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
             expected = [k for k in range(k0 + 1, k1 + 1) if k % 5 == 0]  # the bridge's clouds: 10 Hz
             res.clouds_after_fault = len(set(expected) & stamps["/lidar/points"]) / max(1, len(expected))
     return res
-
-
-def _stop(p: subprocess.Popen, timeout: float) -> int | None:
-    """SIGINT; the exit code, or None if it had to be killed (a hang)."""
-    if p.poll() is None:
-        p.send_signal(signal.SIGINT)
-        try:
-            p.wait(timeout)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-            return None
-    return p.returncode
 
 
 def _fmt(v, unit: str = "") -> str:
