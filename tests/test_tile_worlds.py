@@ -127,3 +127,18 @@ def test_the_curriculum_lays_types_out_as_columns_of_levels():
         assert t.name == cur.types[cur.type_of[i]] and t.difficulty == [0.0, 0.25, 0.5, 0.75, 1.0][cur.level[i]]
     cur.level[:] = 4
     assert cur.mean_levels()["stairs_up"] == 4.0
+
+
+def test_robots_per_type_follows_shares_and_interleaves():
+    from anymal_prior_training.envs.tile_worlds import robots_per_type
+
+    types = ["flat", "stairs_up", "boxes"]
+    even = robots_per_type(types, 7, None)
+    assert list(even) == [0, 1, 2, 0, 1, 2, 0]
+    split = robots_per_type(types, 10, {"flat": 1.0, "stairs_up": 3.0})
+    assert np.bincount(split, minlength=3).tolist() == [3, 7, 0]  # boxes left out: none
+    assert set(split[:3]) == {0, 1}                                # the first robots cover both types
+    with pytest.raises(ValueError, match="terrain_shares"):
+        robots_per_type(types, 10, {"stairs": 1.0})
+    with pytest.raises(ValueError, match="terrain_shares"):
+        robots_per_type(types, 10, {"flat": -1.0})

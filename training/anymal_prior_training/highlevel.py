@@ -29,7 +29,7 @@ from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, valida
 
 from . import config as cfgmod
 from .envs.frozen_prior import FrozenPrior
-from .envs.highlevel_env import HighLevelEnv, StudentObservation
+from .envs.highlevel_env import LATENT_SIZE, HighLevelEnv, StudentObservation
 from .checkpoints import load_checkpoint, weights_only
 from .lowlevel import PPO_SCHEMA, git_commit, resume, runner_config
 
@@ -52,7 +52,10 @@ ENV_SCHEMA = {
     "start_level": Spec(int, 0, 100), "reach_radius": Spec(float, 0.0, 10.0), "goal_margin": Spec(float, 0.0, 5.0),
     "tile_size": Spec(float, 2.0, 100.0), "worlds": Spec(str, choices=("tiles", "course")),
     "curriculum_levels": Spec(int, 1, 50), "step_height": Spec(list, 0.0, 1.0, item=float, min_len=2),
+    "terrain_shares": Spec(dict),
 }
+# The high-level's PPO settings: the low-level's, and the residual entries' action noise.
+HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0)}
 
 
 def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides: list[str] = (),
@@ -67,7 +70,7 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
         cfgmod.set_override(raw, item, "env.KEY=VALUE or ppo.KEY=VALUE")
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"),
             "rewards": raw["rewards_minimal" if minimal_rewards else "rewards"],
-            "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
+            "ppo": validate(raw["ppo"], HIGHLEVEL_PPO_SCHEMA, f"{path}: ppo")}
 
 
 def make_env(cfg: dict, seed: int = 0, threads: int = 1, student: StudentObservation | None = None) -> HighLevelEnv:
@@ -110,6 +113,23 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict) -> dict:
     return manifest
 
 
+def set_residual_noise(runner, std: float) -> None:
+    """Set the residual entries' action noise std at a run's start, fresh or resumed (0: keep the
+    init or resumed one). Per-step noise of init_noise_std 0.3 moves a joint target by 0.03 rad
+    (residual_scale 0.2 x action_scale 0.5), which barely changes a swing foot's path: too little to
+    find the higher steps that stairs need."""
+    if std <= 0.0:
+        return
+    dist = runner.alg.actor.distribution
+    with torch.no_grad():
+        if hasattr(dist, "std_param"):
+            dist.std_param[LATENT_SIZE:] = std
+        elif hasattr(dist, "log_std_param"):
+            dist.log_std_param[LATENT_SIZE:] = float(np.log(std))
+        else:
+            raise ConfigError("ppo.residual_noise_std: the actor's distribution has no std parameter to set")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -147,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume:
         resume(runner, args.resume)
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}")
+    set_residual_noise(runner, cfg["ppo"]["residual_noise_std"])
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 

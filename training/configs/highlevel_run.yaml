@@ -15,6 +15,7 @@ env:
   curriculum: true             # each terrain type's tiles as levels, easiest first (tile_worlds.Curriculum)
   curriculum_levels: 10        # the course's rows of difficulty 0..1 (legged_gym's 10; the paper evaluates 5)
   step_height: [0.02, 0.25]    # [m] stairs at difficulty 0 and 1 (generator: 0.05): the prior alone trips on 3-5 cm steps, climbs 2 cm ones
+  terrain_shares: {}          # robots per terrain type, relative (tile_worlds.robots_per_type); {}: an equal split
   start_level: 1               # robots start on levels 0..start_level
   difficulty: 0.5              # of every tile, where the course has one difficulty (a single tile, mixed)
   seed: 0
@@ -75,4 +76,5 @@ ppo:
   num_learning_epochs: 5
   num_mini_batches: 4
   init_noise_std: 0.3          # not in the paper: per-step noise on latents in dataset std (0.05-cycle phase units) and residuals
+  residual_noise_std: 0.0     # the residual entries' noise std, set at a run's start, fresh or resumed (0: keep init_noise_std or the resumed one)
   save_interval: 25

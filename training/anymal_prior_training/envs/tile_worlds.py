@@ -81,14 +81,15 @@ class CurriculumOutcome:
 class Curriculum:
     """Terrain types as columns of levels over ``TileWorlds``' tiles (``Tile.name`` and difficulty)."""
 
-    def __init__(self, tiles, num_envs: int, start_level: int, rng: np.random.Generator):
+    def __init__(self, tiles, num_envs: int, start_level: int, rng: np.random.Generator,
+                 shares: dict[str, float] | None = None):
         self.types = sorted({t.name for t in tiles}, key=[t.name for t in tiles].index)
         self.columns = [sorted((i for i, t in enumerate(tiles) if t.name == name), key=lambda i: tiles[i].difficulty)
                         for name in self.types]
         if len({len(c) for c in self.columns}) != 1:
             raise ValueError("curriculum: every terrain type needs the same number of levels")
         self.num_levels = len(self.columns[0])
-        self.type_of = np.arange(num_envs) % len(self.types)  # a robot keeps its terrain type
+        self.type_of = robots_per_type(self.types, num_envs, shares)  # a robot keeps its terrain type
         self.level = rng.integers(0, min(start_level, self.num_levels - 1) + 1, num_envs)
         self.rng = rng
 
@@ -107,6 +108,26 @@ class Curriculum:
     def mean_levels(self) -> dict[str, float]:
         return {name: float(self.level[self.type_of == k].mean()) for k, name in enumerate(self.types)
                 if (self.type_of == k).any()}
+
+
+def robots_per_type(types: list[str], num_envs: int, shares: dict[str, float] | None) -> np.ndarray:
+    """The terrain type index of each robot: robots split in proportion to ``shares`` (relative, by
+    type name; a type left out gets none), as legged_gym's and Isaac Lab's terrain proportions spend
+    robots where the terrain is hard. No shares: an equal split, type after type."""
+    if not shares:
+        return np.arange(num_envs) % len(types)
+    unknown = sorted(set(shares) - set(types))
+    if unknown or any(not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0 for v in shares.values()) \
+            or sum(shares.values()) <= 0:
+        raise ValueError(f"env.terrain_shares: expected a mapping of terrain types {types} to shares >= 0, "
+                         f"at least one > 0, got {shares!r}")
+    w = np.array([float(shares.get(t, 0.0)) for t in types])
+    exact = w / w.sum() * num_envs
+    count = np.floor(exact).astype(np.int64)
+    count[np.argsort(count - exact)[: num_envs - count.sum()]] += 1  # largest remainders
+    # interleaved, so that the first robots of any number cover every type with a share
+    order = np.argsort(np.concatenate([(np.arange(c) + 0.5) / c for c in count if c]), kind="stable")
+    return np.concatenate([np.full(c, k) for k, c in enumerate(count) if c])[order]
 
 
 def next_levels(level: np.ndarray, outcome: CurriculumOutcome, top: int, rng: np.random.Generator) -> np.ndarray:
