@@ -237,3 +237,33 @@ def test_paper_figures_measure_a_zero_action_policy(prior, tmp_path):
     assert cot["falls"] == 0 and 0.4 < cot["speed_m_s"] < 0.8 and 0.3 < cot["cost_of_transport"] < 2.0, cot
     res = residuals(tmp_path / "zero.pt", config, False, "slope_up", 0.0, trials=2, seconds=1.0)
     assert res["mean_abs_rad"] == 0.0 and set(res["std_rad"]) == set(R.JOINT_NAMES)
+
+
+def test_residual_noise_std_sets_only_the_residual_entries(prior):
+    from rsl_rl.runners import OnPolicyRunner
+
+    from anymal_prior_training.envs.highlevel_env import LATENT_SIZE
+    from anymal_prior_training.highlevel import set_residual_noise
+    from anymal_prior_training.lowlevel import runner_config
+
+    cfg = _cfg()
+    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    std = runner.alg.actor.distribution.std_param.detach().clone()
+    set_residual_noise(runner, 0.0)  # 0 keeps the std
+    assert torch.equal(runner.alg.actor.distribution.std_param.detach(), std)
+    set_residual_noise(runner, 1.25)
+    now = runner.alg.actor.distribution.std_param.detach()
+    assert torch.equal(now[:LATENT_SIZE], std[:LATENT_SIZE])
+    assert torch.allclose(now[LATENT_SIZE:], torch.full_like(now[LATENT_SIZE:], 1.25))
+
+
+def test_terrain_shares_split_the_curriculum_robots(prior):
+    cfg = _cfg(terrain="curriculum", curriculum=True, curriculum_levels=2, tile_size=4.0,
+               terrain_shares={"stairs_up": 3.0, "flat": 1.0})
+    cfg["env"]["num_envs"] = 8
+    env = HighLevelEnv(cfg, prior)
+    names = [env.curriculum.types[k] for k in env.curriculum.type_of]
+    assert sorted(names) == ["flat"] * 2 + ["stairs_up"] * 6
+    cfg["env"]["terrain_shares"] = {"stairs": 1.0}
+    with pytest.raises(ConfigError, match="env.terrain_shares"):
+        HighLevelEnv(cfg, prior)

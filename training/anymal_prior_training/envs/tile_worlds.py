@@ -25,6 +25,7 @@ import numpy as np
 
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model, build_models_alike
+from anymal_prior_sim.params import ConfigError
 from anymal_prior_sim.raycast import TerrainRaycaster
 from anymal_prior_sim.terrain import Terrain
 
@@ -119,7 +120,7 @@ def robots_per_type(types: list[str], num_envs: int, shares: dict[str, float] | 
     unknown = sorted(set(shares) - set(types))
     if unknown or any(not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0 for v in shares.values()) \
             or sum(shares.values()) <= 0:
-        raise ValueError(f"env.terrain_shares: expected a mapping of terrain types {types} to shares >= 0, "
+        raise ConfigError(f"env.terrain_shares: expected a mapping of terrain types {types} to shares >= 0, "
                          f"at least one > 0, got {shares!r}")
     w = np.array([float(shares.get(t, 0.0)) for t in types])
     exact = w / w.sum() * num_envs
