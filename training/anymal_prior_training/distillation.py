@@ -3,8 +3,9 @@ the teacher labels the states it visits): the two pieces rsl-rl lacks for our ac
 
 The teacher acts around a nominal latent the environment propagates; the student outputs the
 absolute command the policy node runs. ``TeacherInStudentUnits`` is the teacher's actor (its PPO
-weights load unchanged) whose output is turned into the student's form with ``absolute_action``
-and the ``nominal`` observation group. ``LatentDistillation`` measures the error in the teacher's
+weights load unchanged; ``EncodedTeacherInStudentUnits`` for a teacher trained with
+``ppo.encoders``) whose output is turned into the student's form with ``absolute_action`` and the
+``nominal`` observation group. ``LatentDistillation`` measures the error in the teacher's
 own units (phase in ``phase_scale`` cycles, f, a, b in the dataset's std, residuals in
 ``residual_scale``) and takes the phase error the short way round the cycle: a command of phase
 0.99 and one of 0.01 are 0.02 apart, not 0.98.
@@ -17,10 +18,14 @@ from rsl_rl.algorithms import Distillation
 from rsl_rl.models import MLPModel, RNNModel
 
 from .envs.highlevel_env import LATENT_SIZE, RESIDUAL_SIZE, absolute_action
+from .models.encoded_mlp import EncodedMLPModel, resolve
 from .models.student import with_last_phase
 
 
-class TeacherInStudentUnits(MLPModel):
+class _InStudentUnits:
+    """The teacher's PPO actor (``MLPModel`` or ``EncodedMLPModel``, the class it is mixed into)
+    whose mean action is turned into the student's form."""
+
     def __init__(self, obs, obs_groups, obs_set, output_dim, *, fab_std: list, phase_scale: float,
                  residual_scale: float, clip_actions: float, **kwargs) -> None:
         super().__init__(obs, obs_groups, obs_set, output_dim, **kwargs)
@@ -31,6 +36,14 @@ class TeacherInStudentUnits(MLPModel):
     def forward(self, obs, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
         rel = super().forward(obs).clamp(-self.clip_actions, self.clip_actions)  # the mean, as the env clips
         return absolute_action(rel, obs["nominal"], self.fab_std, self.phase_scale, self.residual_scale)
+
+
+class TeacherInStudentUnits(_InStudentUnits, MLPModel):
+    """A teacher trained with ``ppo.encoders: {}`` (the plain MLP)."""
+
+
+class EncodedTeacherInStudentUnits(_InStudentUnits, EncodedMLPModel):
+    """A teacher trained with encoders (``ppo.encoders``, models/encoded_mlp.py)."""
 
 
 class StudentRNN(RNNModel):
@@ -92,5 +105,8 @@ def distillation_config(cfg: dict, fab_std: list, latent_start: int) -> dict:
         "teacher": {"class_name": f"{__name__}:TeacherInStudentUnits", "hidden_dims": t["hidden_dims"],
                     "activation": "elu", "obs_normalization": True,
                     "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": t["init_noise_std"]},
-                    "clip_actions": e["clip_actions"], **units},
+                    "clip_actions": e["clip_actions"], **units,
+                    # the teacher config's ppo.encoders: the architecture the teacher checkpoint was trained with
+                    **({"class_name": f"{__name__}:EncodedTeacherInStudentUnits", "encoders": resolve(t["encoders"])}
+                       if t.get("encoders") else {})},
     }

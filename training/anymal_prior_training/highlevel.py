@@ -32,6 +32,7 @@ from .envs.frozen_prior import FrozenPrior
 from .envs.highlevel_env import LATENT_SIZE, HighLevelEnv, StudentObservation
 from .checkpoints import load_checkpoint, weights_only
 from .lowlevel import PPO_SCHEMA, git_commit, resume, runner_config
+from .models.encoded_mlp import ENCODERS_SPEC
 
 TEACHER_FORMAT = "anymal_prior.teacher_policy/1"
 
@@ -54,8 +55,9 @@ ENV_SCHEMA = {
     "curriculum_levels": Spec(int, 1, 50), "step_height": Spec(list, 0.0, 1.0, item=float, min_len=2),
     "terrain_shares": Spec(dict),
 }
-# The high-level's PPO settings: the low-level's, and the residual entries' action noise.
-HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0)}
+# The high-level's PPO settings: the low-level's, the residual entries' action noise, and the
+# actor's and critic's input encoders (models/encoded_mlp.py; {}: the plain MLP).
+HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0), "encoders": ENCODERS_SPEC}
 
 
 def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides: list[str] = (),

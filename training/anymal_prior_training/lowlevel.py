@@ -87,6 +87,9 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
 def runner_config(cfg: dict, experiment: str = "lowlevel") -> dict:
     p = cfg["ppo"]
     model = {"class_name": "MLPModel", "hidden_dims": p["hidden_dims"], "activation": "elu", "obs_normalization": True}
+    if p.get("encoders"):  # the high-level's ppo.encoders; {} (or a low-level config): the plain MLP
+        from .models.encoded_mlp import model_config
+        model = model_config(model, p["encoders"])
     return {
         "num_steps_per_env": p["num_steps_per_env"], "save_interval": p["save_interval"], "experiment_name": experiment,
         "logger": "tensorboard", "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
