@@ -51,6 +51,34 @@ def stop(p: subprocess.Popen, timeout: float = 20.0) -> int | None:
     return p.returncode
 
 
+def dds_profile() -> str:
+    """The stack's Fast DDS profile, as installed: the default transports with an 8 MiB shared-memory
+    segment (``src/anymal_prior_sim/config/fastdds.xml``, docs/ros.md "DDS transports")."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return str(pathlib.Path(get_package_share_directory("anymal_prior_sim")) / "config" / "fastdds.xml")
+
+
+def stack_env(domain: int, transports: str = "profile") -> dict[str, str]:
+    """The environment of the stack's processes: ``domain`` and the DDS transports. ``profile`` (the
+    demo's): FASTRTPS_DEFAULT_PROFILES_FILE as the environment has it, else ``dds_profile()``;
+    ``localhost``: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, under which rmw_fastrtps puts in its own
+    transports (a 512 KiB segment) whatever else is set (what the stack ran on before the profile);
+    anything else: that FASTDDS_BUILTIN_TRANSPORTS (UDPv4, DEFAULT, LARGE_DATA, ...), no profile.
+    Discovery spans the subnet except with ``localhost``."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
+    if transports == "localhost":
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    elif transports == "profile":
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = env.get("FASTRTPS_DEFAULT_PROFILES_FILE") or dds_profile()
+        env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
+    else:
+        env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+        env["FASTDDS_BUILTIN_TRANSPORTS"] = transports
+    return env
+
+
 def stack_commands(out: pathlib.Path, lowlevel: str, student: str = "", mode: str = "realtime", terrain: str = "",
                    video: bool = True, policy_ros_args: tuple[str, ...] = (),
                    bridge_ros_args: tuple[str, ...] = ()) -> dict[str, list[str]]:
@@ -86,7 +114,7 @@ def main() -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     domain = 1 + os.getpid() % 100
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = stack_env(domain)
     student = args.student or os.environ.get("DEMO_STUDENT", "")
     control = "goal" if student else "motion"
     terrain = "mixed" if student else "flat"

@@ -8,6 +8,8 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 # shellcheck disable=SC1091
 source scripts/env.sh
-export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
+# Fast DDS transports of every process of the demo (scripts/demo.py's stack_env): the shipped profile,
+# shared memory with an 8 MiB segment + UDPv4 (docs/ros.md, "DDS transports")
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$ROOT/install/anymal_prior_sim/share/anymal_prior_sim/config/fastdds.xml}"
 rm -rf outputs/demo
 exec python scripts/demo.py --out outputs/demo "$@"

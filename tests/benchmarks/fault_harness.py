@@ -20,8 +20,11 @@ tilted past max_tilt, as training/configs/highlevel.yaml), the time from the fau
 walking again, whether the goal was reached, whether the bag holds every period the bridge
 published (/clock, /joint_states, /odom, /foot_contacts: every stamp from the first recorded to
 the bridge's last; /lidar/points, best effort: the share of the clouds after the fault), and each
-process's exit. --transports sets FASTDDS_BUILTIN_TRANSPORTS for the stack (default UDPv4, as
-scripts/demo.sh; DEFAULT is Fast DDS's shared memory + UDP).
+process's exit. --transports picks the stack's DDS transports (``demo.stack_env``): ``profile``
+(default, as make demo) the shipped Fast DDS profile (shared memory with an 8 MiB segment + UDPv4),
+``localhost`` rmw_fastrtps's own under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (shared memory with
+the default 512 KiB segment + UDPv4: what the stack ran on before), or any FASTDDS_BUILTIN_TRANSPORTS
+value (UDPv4, DEFAULT, LARGE_DATA, ...).
 """
 
 from __future__ import annotations
@@ -101,6 +104,7 @@ FAULTS = {f.name: f for f in [
     Fault("policy_kill", "policy SIGKILLed, restarted 2 s later (the goal is sent again)", "kill", "policy", 2.0),
     Fault("perception_freeze_0.5", "perception SIGSTOPped 0.5 s, then SIGCONT", "freeze", "perception", 0.5),
     Fault("perception_freeze_3", "perception SIGSTOPped 3 s, then SIGCONT", "freeze", "perception", 3.0),
+    Fault("recorder_freeze_1", "the bag recorder SIGSTOPped 1 s, then SIGCONT", "freeze", "record", 1.0),
     Fault("drop_10", "10 % of the policy's sensor inputs dropped for 10 s", "relay",
           relay={"topics": SENSORS, "drop": 0.1, "duration_s": 10.0}),
     Fault("drop_30", "30 % of the policy's sensor inputs dropped for 10 s", "relay",
@@ -125,7 +129,7 @@ class Options:
     fault_window: tuple[float, float] = (1.5, 4.0)  # [sim s] after the goal was sent
     exit_timeout: float = 15.0       # [wall s] after SIGINT
     end_after_recovery_s: float = 0.0  # > 0: end the trial this long after recovering (tests)
-    transports: str = ""             # FASTDDS_BUILTIN_TRANSPORTS for the stack ('' = as the environment has it)
+    transports: str = "profile"      # the stack's DDS transports: demo.stack_env's (profile | localhost | a FASTDDS_BUILTIN_TRANSPORTS value)
     bridge_params: tuple[str, ...] = ()  # extra bridge parameters, "key:=value"
     seed: int = 0
 
@@ -262,10 +266,8 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng([opt.seed, trial, sum(map(ord, fault.name))])
     control = "goal" if opt.student else "motion"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    if opt.transports:
-        env["FASTDDS_BUILTIN_TRANSPORTS"] = opt.transports
-    res = Outcome(fault.name, opt.terrain, control, trial, env.get("FASTDDS_BUILTIN_TRANSPORTS", "DEFAULT"))
+    env = demo.stack_env(domain, opt.transports)
+    res = Outcome(fault.name, opt.terrain, control, trial, opt.transports)
     remap: tuple[str, ...] = ()
     if fault.kind == "relay":
         remap = tuple(x for t in RELAYED for x in ("-r", f"{t}:=/relay{t}"))
@@ -481,8 +483,10 @@ def main() -> int:
     ap.add_argument("--goal-timeout", type=float, default=40.0, help="[sim s] per trial after the goal")
     ap.add_argument("--out", default=str(ROOT / "outputs" / "faults"))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--transports", default=os.environ.get("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"),
-                    help="FASTDDS_BUILTIN_TRANSPORTS for the stack (default: as make demo, UDPv4; DEFAULT: shared memory + UDP)")
+    ap.add_argument("--transports", default="profile",
+                    help="the stack's DDS transports: profile (default, as make demo: the shipped Fast DDS profile), localhost "
+                         "(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: rmw_fastrtps's own, a 512 KiB shared-memory segment), "
+                         "or a FASTDDS_BUILTIN_TRANSPORTS value (UDPv4, DEFAULT, LARGE_DATA, ...)")
     ap.add_argument("--bridge-param", action="append", default=[], metavar="KEY:=VALUE",
                     help="an extra bridge parameter (repeatable), e.g. lidar_azimuth_resolution_deg:=2.0")
     args = ap.parse_args()
