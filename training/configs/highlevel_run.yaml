@@ -15,7 +15,7 @@ env:
   curriculum: true             # each terrain type's tiles as levels, easiest first (tile_worlds.Curriculum)
   curriculum_levels: 10        # the course's rows of difficulty 0..1 (legged_gym's 10; the paper evaluates 5)
   step_height: [0.02, 0.25]    # [m] stairs at difficulty 0 and 1 (generator: 0.05): the prior alone trips on 3-5 cm steps, climbs 2 cm ones
-  terrain_shares: {}          # robots per terrain type, relative (tile_worlds.robots_per_type); {}: an equal split
+  terrain_shares: {flat: 0.5, stairs_up: 2, stairs_down: 2, slope_up: 1, slope_down: 1, boxes: 1.5, boxes_obstacles: 1.5, obstacles: 1}  # robots per terrain type, relative (tile_worlds.robots_per_type; {}: an equal split): 6 on flat, 24 on each stairs type
   start_level: 1               # robots start on levels 0..start_level
   difficulty: 0.5              # of every tile, where the course has one difficulty (a single tile, mixed)
   seed: 0
@@ -76,7 +76,7 @@ ppo:
   num_learning_epochs: 5
   num_mini_batches: 4
   init_noise_std: 0.3          # not in the paper: per-step noise on latents in dataset std (0.05-cycle phase units) and residuals
-  residual_noise_std: 0.0     # the residual entries' noise std, set at a run's start, fresh or resumed (0: keep init_noise_std or the resumed one)
+  residual_noise_std: 1.0     # the residual entries' noise std, set at a run's start, fresh or resumed (0: keep init_noise_std or the resumed one); 1.0: 0.1 rad a joint
   encoders: {}                # small MLPs on input slices before the actor and critic (models/encoded_mlp.py): {} one MLP
                               # on all inputs; e.g. {foot_scan: {hidden_dims: [32, 16], parts: 4}, sparse_lidar: [64, 32],
                               # privileged: [16, 8]} (the paper's encoders, sizes ours; docs/training.md: what they cost)
