@@ -138,7 +138,10 @@ def test_robots_per_type_follows_shares_and_interleaves():
     split = robots_per_type(types, 10, {"flat": 1.0, "stairs_up": 3.0})
     assert np.bincount(split, minlength=3).tolist() == [3, 7, 0]  # boxes left out: none
     assert set(split[:3]) == {0, 1}                                # the first robots cover both types
+    assert list(robots_per_type(types, 3, {"flat": 1.0, "obstacles": 5.0})) == [0, 0, 0]  # not on this course
     with pytest.raises(ValueError, match="terrain_shares"):
         robots_per_type(types, 10, {"stairs": 1.0})
     with pytest.raises(ValueError, match="terrain_shares"):
         robots_per_type(types, 10, {"flat": -1.0})
+    with pytest.raises(ValueError, match="no share > 0"):
+        robots_per_type(types, 10, {"obstacles": 1.0})

@@ -27,7 +27,7 @@ from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model, build_models_alike
 from anymal_prior_sim.params import ConfigError
 from anymal_prior_sim.raycast import TerrainRaycaster
-from anymal_prior_sim.terrain import Terrain
+from anymal_prior_sim.terrain import TILE_TYPES, Terrain
 
 WORLD_SPACING = 50.0  # [m] between worlds in the shared ray scene: > a tile, the cone's 10 m and a margin
 
@@ -113,16 +113,18 @@ class Curriculum:
 
 def robots_per_type(types: list[str], num_envs: int, shares: dict[str, float] | None) -> np.ndarray:
     """The terrain type index of each robot: robots split in proportion to ``shares`` (relative, by
-    type name; a type left out gets none), as legged_gym's and Isaac Lab's terrain proportions spend
-    robots where the terrain is hard. No shares: an equal split, type after type."""
+    type name; a type of this course left out gets none, a type the course lacks is ignored), as
+    legged_gym's and Isaac Lab's terrain proportions spend robots where the terrain is hard. No
+    shares: an equal split, type after type."""
     if not shares:
         return np.arange(num_envs) % len(types)
-    unknown = sorted(set(shares) - set(types))
-    if unknown or any(not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0 for v in shares.values()) \
-            or sum(shares.values()) <= 0:
-        raise ConfigError(f"env.terrain_shares: expected a mapping of terrain types {types} to shares >= 0, "
-                         f"at least one > 0, got {shares!r}")
+    unknown = sorted(set(shares) - set(TILE_TYPES))
+    if unknown or any(not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0 for v in shares.values()):
+        raise ConfigError(f"env.terrain_shares: expected a mapping of terrain types {list(TILE_TYPES)} to shares >= 0, "
+                          f"got {shares!r}")
     w = np.array([float(shares.get(t, 0.0)) for t in types])
+    if w.sum() <= 0:
+        raise ConfigError(f"env.terrain_shares: no share > 0 for a terrain type of this course {types}, got {shares!r}")
     exact = w / w.sum() * num_envs
     count = np.floor(exact).astype(np.int64)
     count[np.argsort(count - exact)[: num_envs - count.sum()]] += 1  # largest remainders
