@@ -180,3 +180,23 @@ def test_the_students_cone_is_held_from_one_lidar_scan_to_the_next(prior):
         last = obs
     assert (changes <= 4).all() and (changes >= 3).all(), changes  # a new scan every 5 steps
     assert (teacher_changes >= 15).all(), teacher_changes
+
+
+def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path):
+    """`student train --resume CKPT --teacher NEWER`: the student goes on from CKPT, the labels come
+    from NEWER (not from the teacher weights CKPT carries)."""
+    from anymal_prior_training.checkpoints import load_checkpoint
+
+    resume = REPO / "training" / "artifacts" / "student_wip" / "checkpoint.pt"
+    teacher = REPO / "training" / "artifacts" / "teacher" / "checkpoint.pt"
+    old = load_checkpoint(resume)
+    new_teacher = load_checkpoint(teacher)["actor_state_dict"]
+    assert any(not torch.equal(old["teacher_state_dict"][k], v) for k, v in new_teacher.items())  # they differ
+    out = tmp_path / "run"
+    assert S.main(["train", "--teacher", str(teacher), "--resume", str(resume), "--out", str(out),
+                   "--num-envs", "2", "--iterations", "1"]) == 0
+    saved = sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))[-1]
+    ck = load_checkpoint(saved)
+    assert int(saved.stem.split("_")[1]) >= old["iter"]  # the student's iterations go on from the resumed ones
+    for k, v in new_teacher.items():
+        torch.testing.assert_close(ck["teacher_state_dict"][k], v)

@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--threads", type=int, default=1)
     t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--resume", default=None, help="a distillation checkpoint to continue (student, teacher, optimizer)")
+    t.add_argument("--resume", default=None, help="a distillation checkpoint whose student (and optimizer) to continue; the teacher is --teacher")
     x = sub.add_parser("export", help="a distillation checkpoint's student -> ONNX + manifest")
     x.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "student.yaml"))
     x.add_argument("--checkpoint", required=True)
@@ -173,13 +173,12 @@ def main(argv: list[str] | None = None) -> int:
     (out / "config.json").write_text(json.dumps({**cfg, "teacher_checkpoint": args.teacher}, indent=1))
     runner = make_runner(cfg, env, str(out))
     # rsl-rl's load unpickles: each file is first checked to load as weights only
-    if args.resume:
+    load_checkpoint(args.teacher, ("actor_state_dict",))
+    if args.resume:  # the student (and its optimizer) goes on; the teacher is --teacher's, a newer one or the same
         ck = load_checkpoint(args.resume, ("student_state_dict", "teacher_state_dict"))
         slim = "optimizer_state_dict" not in ck  # a shipped weights-only checkpoint: a fresh optimizer
-        runner.load(args.resume, load_cfg={"student": True, "teacher": True, "optimizer": not slim, "iteration": True})
-    else:
-        load_checkpoint(args.teacher, ("actor_state_dict",))
-        runner.load(args.teacher)  # a PPO checkpoint: rsl-rl loads its actor as the teacher, nothing else
+        runner.load(args.resume, load_cfg={"student": True, "teacher": False, "optimizer": not slim, "iteration": True})
+    runner.load(args.teacher)  # a PPO checkpoint: rsl-rl loads its actor as the teacher, nothing else
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 
