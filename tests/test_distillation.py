@@ -183,12 +183,12 @@ def test_the_students_cone_is_held_from_one_lidar_scan_to_the_next(prior):
 
 
 def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path):
-    """`student train --resume CKPT --teacher NEWER`: the student goes on from CKPT, the labels come
-    from NEWER (not from the teacher weights CKPT carries)."""
+    """`student train --resume CKPT --teacher OTHER`: the student goes on from CKPT, the labels come
+    from OTHER (not from the teacher weights CKPT carries)."""
     from anymal_prior_training.checkpoints import load_checkpoint
 
     resume = REPO / "training" / "artifacts" / "student_wip" / "checkpoint.pt"
-    teacher = REPO / "training" / "artifacts" / "teacher" / "checkpoint.pt"
+    teacher = TEACHER  # the earlier teacher: not the one the shipped student's checkpoint carries
     old = load_checkpoint(resume)
     new_teacher = load_checkpoint(teacher)["actor_state_dict"]
     assert any(not torch.equal(old["teacher_state_dict"][k], v) for k, v in new_teacher.items())  # they differ
