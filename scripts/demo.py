@@ -119,8 +119,9 @@ def main() -> int:
     control = "goal" if student else "motion"
     terrain = "mixed" if student else "flat"
     if not student:
-        print("[demo] no trained student ships yet: the policy walks in MOTION control (the low-level prior alone, "
-              "steered by choosing library motions toward the goal) on the FLAT course")
+        print("[demo] the shipped student (training/artifacts/student_wip, work in progress) is not the default yet: the policy "
+              "walks in MOTION control (the low-level prior alone, steered by choosing library motions toward the goal) "
+              "on the FLAT course; --student DIR runs goal control")
     procs = {name: start(cmd, out / f"{name}.log", env)
              for name, cmd in stack_commands(out, args.lowlevel, student, args.mode, terrain).items()}
     rclpy.init(domain_id=domain)
