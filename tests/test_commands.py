@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.commands import CommandError, CommandGate, validate
+from anymal_prior_sim.commands import CommandError, CommandGate, stop_target, validate
 
 NAMES = list(R.JOINT_NAMES)
 
@@ -48,3 +48,22 @@ def test_gate_keeps_last_valid_then_times_out():
     np.testing.assert_allclose(gate.target(1.2), good)
     np.testing.assert_array_equal(gate.target(1.6), R.DEFAULT_Q)
     assert (gate.accepted, gate.rejected) == (1, 1)
+
+
+def test_stop_target_is_the_default_stance_damped_by_the_measured_velocity():
+    qd = np.linspace(-2.0, 2.0, 12)
+    np.testing.assert_array_equal(stop_target(), R.DEFAULT_Q)
+    np.testing.assert_array_equal(stop_target(qd, 0.0), R.DEFAULT_Q)
+    np.testing.assert_allclose(stop_target(qd, 5.0), R.DEFAULT_Q - 5.0 / R.Actuation().kp * qd)
+    bad = qd.copy()
+    bad[3] = np.nan
+    np.testing.assert_array_equal(stop_target(bad, 5.0), R.DEFAULT_Q)  # no usable velocity: undamped
+    assert (R.LOWER_Q <= stop_target(np.full(12, 1e3), 5.0)).all()     # within the joint limits
+
+
+def test_gate_stops_with_the_damped_target():
+    gate = CommandGate(timeout=0.1, stop_damping=4.0)
+    qd = np.full(12, 0.5)
+    gate.submit(1.0, NAMES, R.DEFAULT_Q + 0.1)
+    np.testing.assert_allclose(gate.target(1.05, qd), R.DEFAULT_Q + 0.1)  # a controller: its target
+    np.testing.assert_allclose(gate.target(1.2, qd), stop_target(qd, 4.0))

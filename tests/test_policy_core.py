@@ -12,6 +12,7 @@ from anymal_prior_policy.manifest import ManifestError
 from anymal_prior_policy.policy_core import CoreParams, Extero, Joints, Mode, Odom, PolicyCore, goal_in_base
 from anymal_prior_policy.runtime import LowLevel, MotionCommander, Student
 from anymal_prior_sim import robot as R
+from anymal_prior_sim.commands import stop_target
 
 SCAN, CONE = 208, 288
 
@@ -83,6 +84,22 @@ def test_states_waiting_standing_walking_and_safe_stop_with_recovery(lowlevel):
     j, o = _inputs(1.6)
     assert core.tick(j, o).mode == Mode.STANDING
     assert core.set_cmd_vel(1.6, np.array([np.inf, 0, 0])).startswith("cmd_vel refused")
+
+
+def test_safe_stop_target_is_damped_by_on_time_joint_velocities_only(lowlevel):
+    core = PolicyCore(lowlevel, CoreParams(control="motion", max_age_s=0.1, max_latency_s=0.06, stop_damping=5.0))
+    qd = np.linspace(-1.0, 1.0, 12)
+    j, _ = _inputs(2.0)
+    j.velocity = qd
+    _, o = _inputs(1.5)  # stale odometry, the joint state on time: damped by its velocities
+    r = core.tick(j, o, now=2.0)
+    assert r.mode == Mode.SAFE_STOP and np.allclose(r.q_target, stop_target(qd, 5.0))
+    assert not np.allclose(r.q_target, R.DEFAULT_Q)
+    j, o = _inputs(2.02)
+    j.velocity = qd
+    r = core.tick(j, o, now=2.2)  # the joint state itself late: its velocities are old, undamped
+    assert r.mode == Mode.SAFE_STOP and "max_latency_s" in r.status and np.allclose(r.q_target, R.DEFAULT_Q)
+    assert np.allclose(core.force_stop("watchdog").q_target, R.DEFAULT_Q)  # no joint state: undamped
 
 
 def test_goals_refused_or_replaced_and_reached_after_the_dwell(lowlevel):

@@ -13,7 +13,8 @@ SIGINT and must exit within --exit-timeout. Without --student the policy runs in
 (the prior alone), which takes no perception input; with one, in goal control.
 
 Per trial (``<out>/trials.jsonl``, a table on stdout, ``<out>/summary.json``): the time from the
-fault to the policy's safe stop (its state and joint targets = the default stance), for a
+fault to the policy's safe stop (its state, and whether its joint targets are the safe stop's:
+``commands.stop_target``, the default stance damped by the policy's stop_damping), for a
 perception fault in goal control the delay from the input going stale (the newest foot scan
 before the stop + the policy's max_age_s) to that stop, whether and when the robot fell (base below min_base_height above the terrain or
 tilted past max_tilt, as training/configs/highlevel.yaml), the time from the fault's end to
@@ -59,6 +60,7 @@ from std_msgs.msg import String
 from anymal_prior_policy.policy_node import FOOT_SCAN, SENSOR_INPUTS
 from anymal_prior_sim import robot as R
 from anymal_prior_sim import terrain as T
+from anymal_prior_sim.commands import stop_target
 from anymal_prior_sim.node_utils import ros2_run_path
 from anymal_prior_sim.params import load_ros_params
 from anymal_prior_sim.ros_msgs import to_seconds
@@ -81,6 +83,7 @@ def _share_params(package: str, filename: str, node: str) -> dict:
 
 
 POLICY_MAX_AGE = float(_share_params("anymal_prior_policy", "policy.yaml", "anymal_prior_policy")["max_age_s"])
+POLICY_STOP_DAMPING = float(_share_params("anymal_prior_policy", "policy.yaml", "anymal_prior_policy")["stop_damping"])
 COMMAND_TIMEOUT = float(_share_params("anymal_prior_sim", "bridge.yaml", "anymal_prior_sim_bridge")["command_timeout_s"])
 RELAYED = (*SENSOR_INPUTS, "/clock")  # what the policy consumes from the other nodes (/clock: use_sim_time)
 INTERRUPTED = threading.Event()  # Ctrl-C: the trial in progress ends (its processes stopped), no more start
@@ -168,7 +171,7 @@ class Watch:
         # (stamp, mode, goal distance, status, arrival [steady s], arrival [sim s: the newest odometry's stamp then])
         self.states: list[tuple[float, int, float, str, float, float]] = []
         self.targets: dict[float, np.ndarray] = {}
-        self.joints: list[tuple[float, np.ndarray]] = []
+        self.joints: list[tuple[float, np.ndarray, np.ndarray]] = []  # (stamp, position, velocity)
         self.scans: list[tuple[float, float]] = []  # foot scans: (stamp, arrival [steady s])
         self.relay_status: dict = {}
         node.create_subscription(Odometry, "/odom", self._odom, RELIABLE)
@@ -195,7 +198,8 @@ class Watch:
 
     def _joints(self, m: JointState) -> None:
         try:
-            self.joints.append((to_seconds(m.header.stamp), R.reorder(np.asarray(m.position), m.name)))
+            self.joints.append((to_seconds(m.header.stamp), R.reorder(np.asarray(m.position), m.name),
+                                R.reorder(np.asarray(m.velocity), m.name)))
         except ValueError:
             pass
 
@@ -205,6 +209,15 @@ class Watch:
 
 
 _terrains: dict[str, T.Terrain] = {}
+
+
+def is_stop_target(target: np.ndarray, t: float, joints: list[tuple[float, np.ndarray, np.ndarray]]) -> bool:
+    """The safe stop's target (``commands.stop_target``): damped by the velocities of the joint state
+    of its stamp, or the plain default stance (a stop on a late joint state, or on none)."""
+    if np.allclose(target, R.DEFAULT_Q):
+        return True
+    qd = next((v for s, _, v in joints if abs(s - t) < 1e-6), None)
+    return qd is not None and bool(np.allclose(target, stop_target(qd, POLICY_STOP_DAMPING)))
 
 
 def fallen(terrain: T.Terrain, pos: np.ndarray, quat: np.ndarray) -> bool:
@@ -399,7 +412,7 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
         if stop is not None:
             res.stop_s = max(stop[0], stop[5]) - t_fault  # when it came (a stop answers an older state when inputs are late)
             tgt = w.targets.get(round(stop[0], 6))
-            res.stop_targets_default = None if tgt is None else bool(np.allclose(tgt, R.DEFAULT_Q))
+            res.stop_targets_default = None if tgt is None else is_stop_target(tgt, stop[0], w.joints)
             before = [s for s, arrived in w.scans if arrived < stop[4]]
             if fault.target == "perception" and before and opt.student:  # the newest scan there was, gone stale
                 res.stale_to_stop_s = res.stop_s + t_fault - (max(before) + POLICY_MAX_AGE)

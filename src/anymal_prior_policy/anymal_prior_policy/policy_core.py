@@ -6,8 +6,10 @@ States (``PolicyState`` modes):
   WALKING             toward a goal, or following a motion command
   GOAL_REACHED        within ``reach_distance`` for ``reach_dwell_s``: standing until a new goal
   SAFE_STOP           an input is stale (older than ``max_age_s``), invalid or non-finite: the
-                      default stance is held by the PD (its damping), the student's belief is
-                      reset; valid inputs bring it back on the next tick
+                      safe stop's target (``commands.stop_target``: the default stance, damped by
+                      ``stop_damping`` from the tick's joint velocities when they are on time) is
+                      held by the PD, the student's belief is reset; valid inputs bring it back on
+                      the next tick
 Two ways to act: ``goal`` (the student's latent command and residuals on the prior) and ``motion``
 (the prior alone: a named library motion, ``/cmd_vel`` mapped to the nearest library motion, or a
 goal steered by choosing motions from the goal's bearing and distance).
@@ -22,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from anymal_prior_sim import robot as R
+from anymal_prior_sim.commands import stop_target
 
 from .latent import LatentParams
 from .runtime import LowLevel, MotionCommander, Proprio, Student
@@ -49,6 +52,7 @@ class CoreParams:
     goal_speed_gain: float = 0.6     # motion mode's goal steering: forward speed per m of distance
     goal_max_speed: float = 0.6      # motion mode's goal steering: forward speed at most [m/s]
     goal_turn_speed: float = 0.0     # motion mode's goal steering: forward speed while turning [m/s]; 0 turns in place
+    stop_damping: float = 0.0        # [N m s/rad] joint damping of the safe stop's target (commands.stop_target)
 
 
 @dataclass
@@ -195,7 +199,10 @@ class PolicyCore:
                 self.mode = Mode.SAFE_STOP
             self.status = problem
             self._stop()
-            return TickResult(R.DEFAULT_Q.copy(), self.mode, problem)
+            # damped by this tick's joint velocities only when they are on time: damping from
+            # velocities a few periods old (inputs delayed) rocks the robot more than none
+            late = joints is None or now is not None and self.p.max_latency_s > 0 and now - joints.stamp > self.p.max_latency_s
+            return TickResult(self._stop_target(None if late else joints.velocity), self.mode, problem)
         now = joints.stamp
         if self.cmd_vel is not None and self.cmd_vel[0] is None:
             self.cmd_vel = (now, self.cmd_vel[1])
@@ -245,7 +252,7 @@ class PolicyCore:
         if not finite(cmd, residual):
             self._stop()
             self.mode, self.status = Mode.SAFE_STOP, "student produced a non-finite action"
-            return TickResult(R.DEFAULT_Q.copy(), self.mode, self.status)
+            return TickResult(self._stop_target(prop.joint_vel), self.mode, self.status)
         latent = LatentParams.from_command(cmd, self.ll.channels)
         low = self.ll.act(prop, latent, self.last_action)
         action = low + residual
@@ -292,7 +299,11 @@ class PolicyCore:
             self.mode = Mode.SAFE_STOP
         self.status = reason
         self._stop()
-        return TickResult(R.DEFAULT_Q.copy(), self.mode, reason)
+        return TickResult(self._stop_target(None), self.mode, reason)  # no joint state of this time: undamped
+
+    def _stop_target(self, joint_velocity: np.ndarray | None) -> np.ndarray:
+        """The safe stop's target, by the rule the bridge's gate uses too (one definition)."""
+        return stop_target(joint_velocity, self.p.stop_damping)
 
     def _stop(self) -> None:
         self.last_action = np.zeros(R.NUM_JOINTS)

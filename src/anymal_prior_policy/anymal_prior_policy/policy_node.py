@@ -58,6 +58,7 @@ SCHEMA: dict[str, Spec] = {
     "inference_threads": Spec(int, 1, 64), "pair_timeout_s": Spec(float, 0.0, 10.0),
     "goal_max_speed": Spec(float, 0.0, 5.0), "goal_turn_speed": Spec(float, 0.0, 5.0),
     "publish_markers": Spec(bool), "marker_every": Spec(int, 1, 1000),
+    "stop_damping": Spec(float, 0.0, 6.0),
 }
 PATH_POINTS = 2000  # the path marker keeps this many points (5 cm apart: the last 100 m)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -98,7 +99,8 @@ class PolicyNode(Node):
                             reach_distance=p["reach_distance"],
                             reach_dwell_s=p["reach_dwell_s"], max_goal_distance=p["max_goal_distance"],
                             velocity_command=p["velocity_command"], cmd_vel_timeout_s=p["cmd_vel_timeout_s"],
-                            goal_max_speed=p["goal_max_speed"], goal_turn_speed=p["goal_turn_speed"])
+                            goal_max_speed=p["goal_max_speed"], goal_turn_speed=p["goal_turn_speed"],
+                            stop_damping=p["stop_damping"])
         try:
             self.core = PolicyCore(self.lowlevel, params, student)
         except ValueError as e:

@@ -7,6 +7,7 @@ anymal_prior_policy:
     motion: ""                     # library motion to play from the start in motion control ("" = stand until commanded)
     max_age_s: 0.2                 # [s] an input this much older than the joint state -> safe stop
     max_latency_s: 0.06            # [s] use_sim_time: a joint state this much older than /clock when its tick comes -> safe stop (0: off)
+    stop_damping: 5.0              # [N m s/rad] 0 .. 6: the safe stop's target is the default stance damped by this from the tick's joint velocities (commands.stop_target, the bridge's rule)
     watchdog_s: 0.5                # [s] no joint state this long (node clock) -> safe stop published
     reach_distance: 0.3            # [m] goal reached within this planar distance ...
     reach_dwell_s: 0.5             # [s] ... held this long

@@ -52,6 +52,7 @@ SCHEMA: dict[str, Spec] = {
     "difficulty": Spec(float, 0.0, 1.0),
     "seed": Spec(int, 0, 2**31 - 1),
     "command_timeout_s": Spec(float, 0.0, 3600.0),
+    "stop_damping": Spec(float, 0.0, 6.0),
     "lidar_enabled": Spec(bool),
     "lidar_rate_hz": Spec(float, 0.1, 100.0),
     "lidar_azimuth_resolution_deg": Spec(float, 0.05, 10.0),
@@ -107,7 +108,7 @@ class SimBridge(Node):
             actuation=R.Actuation(),
             lidar=LidarPattern(azimuth_resolution_deg=p["lidar_azimuth_resolution_deg"]),
             elevation=spec, elevation_noise_std=p["elevation_map_noise_std_m"]))
-        self.gate = CommandGate(p["command_timeout_s"])
+        self.gate = CommandGate(p["command_timeout_s"], p["stop_damping"])
         self.period = 0
         # Callbacks run on the executor's thread, the physics loop on the main thread; this lock
         # keeps them from interleaving (rclpy's spin_once costs ~0.4 ms: too much to call per period).
@@ -272,7 +273,7 @@ class SimBridge(Node):
             self._advance()
 
     def _advance(self) -> None:
-        self.sim.set_joint_targets(self.gate.target(self.sim.time))
+        self.sim.set_joint_targets(self.gate.target(self.sim.time, self.sim.joint_state()[1]))
         self.sim.step_control()
         self.period += 1
         self._answer.clear()

@@ -1,7 +1,9 @@
-"""Validation of joint position commands and the hold-default-on-timeout rule.
+"""Validation of joint position commands, the hold-default-on-timeout rule and the safe stop's target.
 
 ROS-free so that the rules are unit-tested without a graph: the bridge hands every received
-command to ``CommandGate.submit`` and asks ``target`` before each control period.
+command to ``CommandGate.submit`` and asks ``target`` before each control period. ``stop_target`` is
+the one definition of what a safe stop commands; the bridge's gate (no controller) and the policy
+core (stale or invalid inputs) both call it.
 """
 
 from __future__ import annotations
@@ -48,11 +50,33 @@ def validate(names: Sequence[str], positions: Sequence[float], velocities: Seque
     return Accepted(clamped_target, clamped)
 
 
-class CommandGate:
-    """Keeps the last valid target; falls back to the default stance after ``timeout`` seconds."""
+def stop_target(joint_velocity: np.ndarray | None = None, damping: float = 0.0) -> np.ndarray:
+    """The safe stop's joint targets [12]: the default stance, with ``damping`` [N m s/rad] of joint
+    damping added through the position target (q* = default - damping / kp * qd, so the PD gives
+    kp (default - q) - (kd + damping) qd).
 
-    def __init__(self, timeout: float):
+    Why: the actuators' own kd (2 N m s/rad) barely damps the walk's momentum, and a robot snapped to
+    the default stance mid-gait rocks over its planted feet until it rolls over (5-8 of 80 stops on
+    flat ground with the shipped prior, 2 of 80 with 5 N m s/rad; a ramp from the last target or the
+    measured pose did no better than the snap). ``joint_velocity`` must be the measured one of this
+    control period: damping from velocities a few periods old makes it worse. None or non-finite
+    velocities give the plain default stance.
+    """
+    target = R.DEFAULT_Q.copy()
+    if damping > 0.0 and joint_velocity is not None:
+        qd = np.asarray(joint_velocity, dtype=np.float64)
+        if qd.shape == target.shape and np.isfinite(qd).all():
+            target -= damping / R.Actuation().kp * qd
+    return np.clip(target, R.LOWER_Q, R.UPPER_Q)
+
+
+class CommandGate:
+    """Keeps the last valid target; falls back to the safe stop's target (``stop_target``, with
+    ``stop_damping``) after ``timeout`` seconds."""
+
+    def __init__(self, timeout: float, stop_damping: float = 0.0):
         self.timeout = float(timeout)
+        self.stop_damping = float(stop_damping)
         self._target = R.DEFAULT_Q.copy()
         self._stamp: float | None = None
         self.accepted = 0
@@ -72,8 +96,11 @@ class CommandGate:
     def timed_out(self, now: float) -> bool:
         return self._stamp is None or now - self._stamp > self.timeout
 
-    def target(self, now: float) -> np.ndarray:
-        return R.DEFAULT_Q.copy() if self.timed_out(now) else self._target.copy()
+    def target(self, now: float, joint_velocity: np.ndarray | None = None) -> np.ndarray:
+        """The target for the period starting at ``now``; ``joint_velocity`` (measured now) damps a stop."""
+        if self.timed_out(now):
+            return stop_target(joint_velocity, self.stop_damping)
+        return self._target.copy()
 
     def reset(self) -> None:
         self._target, self._stamp = R.DEFAULT_Q.copy(), None

@@ -9,6 +9,8 @@ anymal_prior_sim_bridge:
     seed: 0
     command_timeout_s: 0.1         # [s sim time] no valid target this long -> hold default stance (5 periods: holding a
                                    # dead controller's last walking target for 0.5 s tipped the robot over on flat ground)
+    stop_damping: 5.0              # [N m s/rad] 0 .. 6: joint damping added to that stance through its targets (commands.stop_target:
+                                   # the PD's own kd of 2 let the walk's momentum rock the robot over its planted feet)
     lidar_enabled: true
     lidar_rate_hz: 10.0            # must divide the control rate
     lidar_azimuth_resolution_deg: 0.2   # VLP-16: 0.2 deg at 10 Hz (28,800 rays a scan)
