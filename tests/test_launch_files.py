@@ -7,6 +7,7 @@ asks for; substitutions are resolved as launch_ros does (YAML-parsed unless a Pa
 
 import ast
 import importlib.util
+import os
 import pathlib
 import sys
 import types
@@ -62,10 +63,19 @@ class IfCondition(_Rec):
     pass
 
 
+class SetEnvironmentVariable(_Rec):
+    pass
+
+
+class EnvironmentVariable(_Rec):
+    pass
+
+
 STUBS = {
     "launch": {"LaunchDescription": LaunchDescription},
-    "launch.actions": {"DeclareLaunchArgument": DeclareLaunchArgument, "IncludeLaunchDescription": IncludeLaunchDescription},
-    "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration},
+    "launch.actions": {"DeclareLaunchArgument": DeclareLaunchArgument, "IncludeLaunchDescription": IncludeLaunchDescription,
+                       "SetEnvironmentVariable": SetEnvironmentVariable},
+    "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration, "EnvironmentVariable": EnvironmentVariable},
     "launch.conditions": {"IfCondition": IfCondition},
     "launch.launch_description_sources": {"PythonLaunchDescriptionSource": PythonLaunchDescriptionSource},
     "launch_ros": {},
@@ -93,6 +103,8 @@ def _load(path: pathlib.Path):
 def _text(value, config: dict) -> str:
     if isinstance(value, LaunchConfiguration):
         return config[value.args[0]]
+    if isinstance(value, EnvironmentVariable):
+        return os.environ.get(value.args[0], value.kwargs.get("default_value", ""))
     assert isinstance(value, str), value
     return value
 
@@ -110,8 +122,10 @@ def _param(value, config: dict):
     return value
 
 
-def evaluate(path: pathlib.Path, overrides: dict[str, str]) -> list[dict]:
-    """The nodes a launch file starts: package, executable, parameters (evaluated), arguments."""
+def evaluate(path: pathlib.Path, overrides: dict[str, str], env: dict[str, str] | None = None) -> list[dict]:
+    """The nodes a launch file starts: package, executable, parameters (evaluated), arguments, and
+    ``env`` (the environment variables set before it: the node's 'env')."""
+    env = {} if env is None else env
     desc = _load(path)
     config: dict[str, str] = {}
     nodes = []
@@ -120,7 +134,9 @@ def evaluate(path: pathlib.Path, overrides: dict[str, str]) -> list[dict]:
             config[e.args[0]] = overrides.get(e.args[0], e.kwargs["default_value"])
         elif isinstance(e, IncludeLaunchDescription):
             sub = {k: _text(v, config) for k, v in e.kwargs["launch_arguments"]}
-            nodes += evaluate(pathlib.Path(e.args[0].args[0]), sub)
+            nodes += evaluate(pathlib.Path(e.args[0].args[0]), sub, env)
+        elif isinstance(e, SetEnvironmentVariable):
+            env[e.args[0]] = _text(e.args[1], config)
         elif isinstance(e, Node):
             cond = e.kwargs.get("condition")
             if cond is not None and not yaml.safe_load(_text(cond.args[0], config)):
@@ -129,7 +145,7 @@ def evaluate(path: pathlib.Path, overrides: dict[str, str]) -> list[dict]:
             for block in e.kwargs.get("parameters", []):
                 params.update({k: _param(v, config) for k, v in block.items()})
             nodes.append({"package": e.kwargs["package"], "executable": e.kwargs["executable"], "parameters": params,
-                          "arguments": [_text(a, config) for a in e.kwargs.get("arguments", [])]})
+                          "arguments": [_text(a, config) for a in e.kwargs.get("arguments", [])], "env": dict(env)})
         else:
             raise AssertionError(f"{path}: unexpected entity {type(e).__name__}")
     return nodes
@@ -212,3 +228,21 @@ def test_sim_launch_sets_only_bridge_parameters_with_valid_defaults(stub_launch)
     [lock] = evaluate(sim, {"mode": "lockstep", "difficulty": "1", "video_path": "1"})
     assert lock["parameters"]["mode"] == "lockstep" and lock["parameters"]["video_path"] == "1"  # a string stays one
     assert BRIDGE_SCHEMA["difficulty"].check("difficulty", lock["parameters"]["difficulty"]) == 1.0
+
+
+def test_every_process_runs_on_the_stacks_dds_profile(stub_launch, tmp_path, monkeypatch):
+    """As make demo (scripts/demo.py's stack_env): the shipped Fast DDS profile, its 8 MiB segment, for
+    every process; one already named in FASTRTPS_DEFAULT_PROFILES_FILE is kept."""
+    spec = importlib.util.spec_from_file_location("demo_script", ROOT / "scripts" / "demo.py")
+    demo = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(demo)
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    profile = demo.stack_env(0)["FASTRTPS_DEFAULT_PROFILES_FILE"]
+    assert pathlib.Path(profile).is_file()
+    for pkg, name in FILES.items():
+        path = pathlib.Path(get_package_share_directory(pkg)) / "launch" / name
+        nodes = evaluate(path, {"record": "true"})
+        assert nodes and all(n["env"].get("FASTRTPS_DEFAULT_PROFILES_FILE") == profile for n in nodes), (name, nodes)
+        monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", str(tmp_path / "mine.xml"))
+        assert all(n["env"]["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(tmp_path / "mine.xml") for n in evaluate(path, {}))
+        monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE")

@@ -4,16 +4,18 @@ student_path:=DIR] [record:=true bag:=outputs/run]`, then send a goal on /goal_p
 Foxglove's goal tool, or `ros2 run anymal_prior_policy send_goal 5 0`).
 
 lowlevel_path "" uses $ANYMAL_PRIOR_ARTIFACTS/lowlevel or the prior installed in this package's share.
+Every process runs on the stack's Fast DDS profile (src/anymal_prior_sim/config/fastdds.xml) unless
+FASTRTPS_DEFAULT_PROFILES_FILE names another.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, SetEnvironmentVariable
 from launch.conditions import IfCondition
 from launch.launch_description_sources import PythonLaunchDescriptionSource
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
@@ -28,6 +30,14 @@ ARGUMENTS = (
     ("record", "false", "record every topic with record_bag"),
     ("bag", "outputs/stack_bag", "bag folder for record:=true (must not exist)"),
 )
+
+
+def dds_profile() -> SetEnvironmentVariable:
+    """The stack's Fast DDS profile for every process, the recorder's included (as sim.launch.py and
+    scripts/demo.py's stack_env); a profile already named in FASTRTPS_DEFAULT_PROFILES_FILE is kept."""
+    profile = os.path.join(get_package_share_directory("anymal_prior_sim"), "config", "fastdds.xml")
+    return SetEnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE",
+                                  EnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE", default_value=profile))
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -47,4 +57,4 @@ def generate_launch_description() -> LaunchDescription:
     record = Node(package="anymal_prior_sim", executable="record_bag", name="bag_recorder", output="screen",
                   arguments=[LaunchConfiguration("bag"), "--until-gone", "--discovery-timeout", "30"],
                   condition=IfCondition(LaunchConfiguration("record")))
-    return LaunchDescription([*args, record, sim, perception, policy])
+    return LaunchDescription([dds_profile(), *args, record, sim, perception, policy])

@@ -2,12 +2,16 @@
 
 Publishes the robot (/joint_states, /odom, /tf, /tf_static, /robot_description), its sensors and
 /clock; see docs/ros.md. Every argument is a parameter of the bridge (the defaults here are
-those of src/anymal_prior_sim/config/bridge.yaml, which holds the rest).
+those of src/anymal_prior_sim/config/bridge.yaml, which holds the rest). It sets the stack's Fast DDS
+profile (src/anymal_prior_sim/config/fastdds.xml) unless FASTRTPS_DEFAULT_PROFILES_FILE names one.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
@@ -22,6 +26,16 @@ ARGUMENTS = (
     ("video_fps", "25.0", None, "frames a second of that MP4"),
     ("publish_tf", "true", None, "publish /tf and /tf_static"),
 )
+
+
+def dds_profile() -> SetEnvironmentVariable:
+    """The stack's Fast DDS profile for every process started after it (as scripts/demo.py's
+    stack_env): an 8 MiB shared-memory segment, so a subscriber that stops reading does not starve
+    the others of the bridge's clouds (docs/ros.md, "DDS transports"). A profile already named in
+    FASTRTPS_DEFAULT_PROFILES_FILE is kept."""
+    profile = os.path.join(get_package_share_directory("anymal_prior_sim"), "config", "fastdds.xml")
+    return SetEnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE",
+                                  EnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE", default_value=profile))
 
 
 def _value(name: str, typ):
@@ -40,4 +54,4 @@ def generate_launch_description() -> LaunchDescription:
         parameters=[{name: _value(name, typ) for name, _, typ, _ in ARGUMENTS}
                     | {"use_sim_time": LaunchConfiguration("use_sim_time")}],
     )
-    return LaunchDescription([*args, bridge])
+    return LaunchDescription([dds_profile(), *args, bridge])
