@@ -32,6 +32,11 @@ def ros2_run_path(package: str, executable: str) -> str:
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
+    """The environment of a test's nodes: its own domain, discovery on this host only. Kept on
+    LOCALHOST rather than the stack's profile (``demo.stack_env``): these nodes send no full-size
+    clouds to a subscriber that stops reading, the case the profile's 8 MiB segment is for, and
+    LOCALHOST keeps a test's discovery off the network; the tests of the profile itself
+    (test_fault_dds_profile.py, test_fault_trial.py) start their processes with ``demo.stack_env``."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
