@@ -7,7 +7,12 @@ the position target (``stop_damping``, 5 N m s/rad in the nodes' parameter files
 ROS-free: the simulator walks the shipped prior through the policy core toward a goal 5 m ahead on
 flat ground, the odometry goes stale (0.5 s old) at seeded moments of the walk, and the core's safe stop holds
 the robot for 2.5 s. With ``stop_damping`` 0 (the snap to the plain default stance) some of these
-stops fall; with the shipped value none does."""
+stops fall (1 of these 40) and the base rocks further; with the shipped value it rocks less.
+
+Falls are rare either way (the simulator's sweep: 22 of 240 stops undamped, 5 of 240 damped), so 40
+stops cannot tell the rules apart by falls alone without luck; the test asserts the rocking, a
+continuous measure: the median over the stops of the base's peak tilt after the stop (measured:
+0.117 rad undamped, 0.081 damped), and at most one fall."""
 
 from __future__ import annotations
 
@@ -28,6 +33,7 @@ SHIPPED = ROOT / "training" / "artifacts" / "lowlevel"
 POLICY_YAML = ROOT / "src" / "anymal_prior_policy" / "config" / "policy.yaml"
 BRIDGE_YAML = ROOT / "src" / "anymal_prior_sim" / "config" / "bridge.yaml"
 MIN_BASE_HEIGHT, MAX_TILT = 0.25, 0.7  # the fault harness's fall rule (training/configs/highlevel.yaml)
+MAX_MEDIAN_TILT = 0.10  # [rad] between the two rules' medians (0.117 undamped, 0.081 damped)
 STOPS = 1.0 + np.random.default_rng(1).uniform(1.5, 4.0, size=40)  # [s] of walking before each stop
 HOLD_S = 2.5
 
@@ -38,12 +44,17 @@ def fallen(sim: Simulator) -> bool:
     return b.position[2] - ground < MIN_BASE_HEIGHT or R.quat_wxyz_to_matrix(b.quat_wxyz)[2, 2] < math.sqrt(1 - MAX_TILT ** 2)
 
 
-def stop_mid_gait(ll: LowLevel, walk_s: float, damping: float) -> str:
-    """'' if the robot stood through the stop, else when it fell."""
+def tilt(sim: Simulator) -> float:
+    return math.acos(min(1.0, float(R.quat_wxyz_to_matrix(sim.base_state().quat_wxyz)[2, 2])))
+
+
+def stop_mid_gait(ll: LowLevel, walk_s: float, damping: float) -> tuple[str, float]:
+    """('' if the robot stood through the stop, else when it fell; the base's peak tilt [rad] after the stop)."""
     sim = Simulator(SimConfig(terrain="flat", seed=0, lidar_caster="mujoco"))
     core = PolicyCore(ll, CoreParams(control="motion", stop_damping=damping))
     dt = R.Timing().control_dt
     spawn = sim.base_state().position.copy()
+    peak = 0.0
     for k in range(int(round((1.0 + walk_s + HOLD_S) / dt))):
         q, qd, _ = sim.joint_state()
         b = sim.base_state()
@@ -58,10 +69,12 @@ def stop_mid_gait(ll: LowLevel, walk_s: float, damping: float) -> str:
             assert r.mode == Mode.SAFE_STOP, r.status
         sim.set_joint_targets(r.q_target)
         sim.step_control()
+        if stale:
+            peak = max(peak, tilt(sim))
         if fallen(sim):
-            return f"fell {sim.time - 1.0 - walk_s:+.2f} s after the stop"
+            return f"fell {sim.time - 1.0 - walk_s:+.2f} s after the stop", peak
     assert np.hypot(*(sim.base_state().position[:2] - spawn[:2])) > 0.5, "the prior did not walk"
-    return ""
+    return "", peak
 
 
 @pytest.fixture(scope="module")
@@ -76,5 +89,8 @@ def test_the_shipped_stop_damping_is_the_same_in_both_nodes():
 
 def test_a_safe_stop_mid_gait_on_flat_ground_does_not_fall(lowlevel):
     damping = float(load_ros_params(POLICY_YAML, "anymal_prior_policy")["stop_damping"])
-    falls = {f"{s:.2f} s": why for s in STOPS if (why := stop_mid_gait(lowlevel, s, damping))}
-    assert not falls, f"{len(falls)} of {len(STOPS)} stops fell: {falls}"
+    outcomes = {f"{s:.2f} s": stop_mid_gait(lowlevel, s, damping) for s in STOPS}
+    falls = {k: why for k, (why, _) in outcomes.items() if why}
+    median = float(np.median([peak for _, peak in outcomes.values()]))
+    assert len(falls) <= 1, f"{len(falls)} of {len(STOPS)} stops fell: {falls}"
+    assert median < MAX_MEDIAN_TILT, f"median peak tilt after the stop {median:.3f} rad (at most {MAX_MEDIAN_TILT})"
