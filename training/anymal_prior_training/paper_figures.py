@@ -3,6 +3,7 @@ and the joint residuals against terrain level on stairs and slopes.
 
   python -m anymal_prior_training.paper_figures --checkpoint training/artifacts/teacher/checkpoint.pt --out FIGS
   python -m anymal_prior_training.paper_figures --student --checkpoint training/artifacts/student_wip/checkpoint.pt --out FIGS
+  python -m anymal_prior_training.paper_figures --compare training/artifacts/teacher/eval/figures/figures.json training/artifacts/student_wip/eval/figures/figures.json --labels teacher student --out FIGS
 
 Cost of transport ("Additional Comparative Analysis on Energetic Efficiency"): the robots follow a
 goal kept 5 m ahead along their start heading on flat ground, for each v_cmd of ``--speeds``, for
@@ -10,8 +11,14 @@ goal kept 5 m ahead along their start heading on flat ground, for each v_cmd of 
 speed. Residuals (the paper's pyramid stairs and slopes, five levels): on stairs_up and slope_up at
 each curriculum difficulty, 5 m goals from the tile centre (the evaluation's protocol), the joint
 residual the policy adds (rad, residual x the prior's action scale) while it walks: its standard
-deviation per joint over the robots and steps of trials that did not fall. Writes ``figures.json``,
-``cot.png`` and ``residuals.png``, and prints both tables.
+deviation per joint and its mean magnitude, over the robots and their steps before any fall while
+more than 0.5 m from the goal. Writes ``figures.json``, ``cot.png`` and ``residuals.png``, and
+prints both tables.
+
+``--compare`` measures nothing: it draws policies' ``figures.json`` side by side
+(``compare_cot.png``: CoT against the speed walked, each point labelled with its v_cmd;
+``compare_residuals.png``: mean |residual| over all joints against the terrain level, each point
+labelled with its falls), so a student and its teacher read off one pair of plots.
 """
 
 from __future__ import annotations
@@ -83,9 +90,49 @@ def residuals(checkpoint, config, student: bool, terrain: str, difficulty: float
             "mean_abs_rad": float(np.nanmean(np.abs(res)))}
 
 
+def compare(figures: list[dict], labels: list[str], out: pathlib.Path) -> list[pathlib.Path]:
+    """Draw several policies' measured figures (``figures.json`` contents) in one pair of plots. The
+    per-policy ``residuals.png`` shows per-joint standard deviations, which need not grow with the
+    level while the residual's magnitude does (the paper's figure is the magnitude); the falls are
+    written beside each point because on the harder levels every robot may fall, and the magnitude
+    then comes from the steps before the falls."""
+    if len(figures) != len(labels):
+        raise ValueError(f"--labels: {len(labels)} labels for {len(figures)} figures")
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for fj, label in zip(figures, labels):
+        pts = [(r["speed_m_s"], r["cost_of_transport"], r["v_cmd"]) for r in fj["cost_of_transport"] if r["speed_m_s"] is not None]
+        line = ax.plot([p[0] for p in pts], [p[1] for p in pts], "o", label=label)[0]
+        for x, y, v in pts:
+            ax.annotate(f"{v:g}", (x, y), textcoords="offset points", xytext=(4, 3), fontsize=7, color=line.get_color())
+    ax.set(xlabel="forward speed walked [m/s] (labels: v_cmd)", ylabel="cost of transport", title="flat ground, moving goal")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths = [out / "compare_cot.png", out / "compare_residuals.png"]
+    fig.savefig(paths[0], dpi=80)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, terrain in zip(axes, ("stairs_up", "slope_up")):
+        for fj, label in zip(figures, labels):
+            rows = [r for r in fj["residuals"] if r["terrain"] == terrain]
+            line = ax.plot([r["difficulty"] for r in rows], [r["mean_abs_rad"] for r in rows], "o-", label=label)[0]
+            for r in rows:
+                ax.annotate(f"{r['falls']}/{r['trials']}", (r["difficulty"], r["mean_abs_rad"]), textcoords="offset points",
+                            xytext=(4, -10), fontsize=7, color=line.get_color())
+        ax.set(xlabel="terrain difficulty (curriculum level / 4); labels: robots fallen", title=terrain)
+    axes[0].set(ylabel="mean |joint residual| [rad]")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(paths[1], dpi=80)
+    plt.close("all")
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--checkpoint", help="the policy to measure (not with --compare)")
+    ap.add_argument("--compare", nargs="+", default=None, metavar="FIGURES_JSON",
+                    help="draw these measured figures.json side by side instead of measuring")
+    ap.add_argument("--labels", nargs="+", default=None, help="with --compare: one name per figures.json")
     ap.add_argument("--config", default=None, help="default: configs/highlevel_run.yaml, or configs/student.yaml with --student")
     ap.add_argument("--student", action="store_true", help="the checkpoint is a distillation checkpoint")
     ap.add_argument("--out", required=True)
@@ -94,6 +141,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
+    if args.compare:
+        labels = args.labels or [pathlib.Path(f).parent.name for f in args.compare]
+        try:
+            paths = compare([json.loads(pathlib.Path(f).read_text()) for f in args.compare], labels, pathlib.Path(args.out))
+        except ValueError as e:
+            ap.error(str(e))
+        print("\n".join(map(str, paths)))
+        return 0
+    if not args.checkpoint:
+        ap.error("--checkpoint is required (or --compare)")
     torch.set_num_threads(args.threads)
     config = pathlib.Path(args.config or cfgmod.CONFIG_DIR / ("student.yaml" if args.student else "highlevel_run.yaml"))
     ck, out = pathlib.Path(args.checkpoint), pathlib.Path(args.out)
