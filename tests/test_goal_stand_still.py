@@ -11,9 +11,10 @@ stance, and the robot must stay put for 5 s; then a goal 3 m away in another dir
 The bounds come from 13 runs of this protocol (yaw and second goal's direction drawn per seed, seeds
 0-12): goal 1 reached in 2.84-2.98 s, goal 2 in 2.96-6.62 s; while at the goal the base moved
 0.034-0.055 m at most from where the goal was reported reached, at a mean planar speed of
-0.011-0.043 m/s, and never fell. With the core's reach test off (the student kept steering toward
-the goal it stands on), the base hovered 0.18-0.27 m from its start at 0.11-0.15 m/s (6 seeds):
-the 0.10 m bound tells the core's stance from the student's hover.
+0.011-0.043 m/s, and never fell (a one-off probe; this test runs seeds 0-2). With the core's reach
+test off (the student kept steering toward the goal it stands on, seeds 0-5), the base kept moving
+at 0.11-0.15 m/s and went 0.18-0.27 m from where it first came within 0.3 m of the goal: the 0.10 m
+bound tells the core's stance from the student's own hover.
 """
 
 from __future__ import annotations
