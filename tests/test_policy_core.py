@@ -176,3 +176,21 @@ def test_a_student_of_another_prior_is_refused(tiny_exports, lowlevel, tmp_path)
     (folder / "manifest.json").write_text(json.dumps(m))
     with pytest.raises(ManifestError, match="observation_size"):
         Student(folder, lowlevel, SCAN, CONE)
+
+
+def test_goal_control_stands_on_the_prior_once_reached_and_a_new_goal_goes_to_the_student(tiny_exports, lowlevel):
+    # the stand-still at the goal is the core's, not the student's: once reached, the prior's quiet
+    # stance plays (the student, left steering, hovers about its goal: tests/test_goal_stand_still.py)
+    student = Student(tiny_exports["student"], lowlevel, SCAN, CONE)
+    core = PolicyCore(lowlevel, CoreParams(control="goal", reach_distance=0.3, reach_dwell_s=0.03), student)
+    _, o = _inputs(0.0)
+    assert core.set_goal(np.array([0.1, 0.0]), o) == ""
+    results = [core.tick(*_inputs(0.02 * (k + 1)), *_extero(0.02 * (k + 1))) for k in range(6)]
+    assert [r.motion for r in results[:2]] == ["student"] * 2 and results[2].mode == Mode.GOAL_REACHED
+    stand = lowlevel.motions[MotionCommander(lowlevel).stand_index]["name"]
+    for r in results[2:]:
+        assert r.mode == Mode.GOAL_REACHED and r.motion == stand and not r.residual.any(), (r.mode, r.motion)
+    assert core.goal is None and np.abs(student.h).sum() == 0  # the belief reset at the goal
+    assert core.set_goal(np.array([3.0, 0.0]), o) == ""
+    r = core.tick(*_inputs(0.14), *_extero(0.14))
+    assert r.mode == Mode.WALKING and r.motion == "student"
