@@ -267,3 +267,22 @@ def test_terrain_shares_split_the_curriculum_robots(prior):
     cfg["env"]["terrain_shares"] = {"stairs": 1.0}
     with pytest.raises(ConfigError, match="env.terrain_shares"):
         HighLevelEnv(cfg, prior)
+
+
+def test_a_resumed_run_goes_on_at_the_saved_curriculum_levels(tmp_path, capsys):
+    from anymal_prior_training import highlevel as H
+
+    small = ["--config", str(cfgmod.CONFIG_DIR / "highlevel_run.yaml"), "--iterations", "1", "--num-envs", "4",
+             "--threads", "1", "--set", "env.tile_size=4.0", "env.curriculum_levels=3", "env.start_level=0",
+             "env.terrain_shares={}", "ppo.num_steps_per_env=4", "ppo.save_interval=1"]
+    assert H.main(["train", "--out", str(tmp_path / "a"), *small]) == 0
+    first = sorted((tmp_path / "a").glob("model_*.pt"))[-1]
+    ck = torch.load(first, weights_only=False)
+    levels = ck["infos"]["curriculum"]["levels"]
+    assert ck["infos"]["curriculum"]["num_levels"] == 3 and sum(levels.values(), []) == [0] * 4  # start level 0
+    ck["infos"]["curriculum"]["levels"] = {name: [2] for name in levels}  # as if the run had climbed to the top
+    torch.save(ck, tmp_path / "climbed.pt")
+    assert H.main(["train", "--out", str(tmp_path / "b"), "--resume", str(tmp_path / "climbed.pt"), *small]) == 0
+    assert "curriculum levels of" in capsys.readouterr().out
+    resumed = torch.load(sorted((tmp_path / "b").glob("model_*.pt"))[-1], weights_only=False)
+    assert sum(resumed["infos"]["curriculum"]["levels"].values(), []) == [2] * 4  # 4 steps end no episode

@@ -11,7 +11,7 @@ from anymal_prior_policy.sparse_lidar import SparseCone
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.mjcf import build_model, build_models_alike
 from anymal_prior_sim.raycast import TerrainRaycaster
-from anymal_prior_sim.terrain import generate
+from anymal_prior_sim.terrain import TerrainParams, generate
 from anymal_prior_training.envs.backend import TileWorldBackend
 from anymal_prior_training.envs.tile_worlds import Curriculum, CurriculumOutcome, TileWorlds, next_levels
 
@@ -145,3 +145,25 @@ def test_robots_per_type_follows_shares_and_interleaves():
         robots_per_type(types, 10, {"flat": -1.0})
     with pytest.raises(ValueError, match="no share > 0"):
         robots_per_type(types, 10, {"obstacles": 1.0})
+
+
+def test_a_curriculum_state_restores_levels_by_type():
+    terrain = generate("curriculum", 0.5, 0)
+    cur = Curriculum(terrain.tiles, 16, start_level=1, rng=np.random.default_rng(0))
+    cur.level[:] = np.arange(16) % 5
+    state = cur.state()
+    same = Curriculum(terrain.tiles, 16, start_level=0, rng=np.random.default_rng(1))
+    assert same.restore(state) == cur.types and same.level.tolist() == cur.level.tolist()  # counts match: in order
+    more = Curriculum(terrain.tiles, 40, start_level=0, rng=np.random.default_rng(2))
+    more.restore(state)
+    for k, name in enumerate(cur.types):  # other counts: drawn from that type's saved levels
+        assert set(more.level[more.type_of == k]) <= set(state["levels"][name])
+    finer = Curriculum(generate("curriculum", 0.5, 0, TerrainParams(curriculum_levels=9)).tiles, 16, 0, np.random.default_rng(3))
+    finer.restore(state)
+    assert finer.level.tolist() == (2 * cur.level).tolist()  # 5 levels -> 9: the same difficulty
+    partial = {"num_levels": 5, "levels": {"stairs_up": [4, 4]}}
+    assert same.restore(partial) == ["stairs_up"] and set(same.level[same.type_of == cur.types.index("stairs_up")]) == {4}
+    with pytest.raises(ValueError, match="levels of 'boxes' must lie in 0..4"):
+        same.restore({"num_levels": 5, "levels": {"boxes": [7]}})
+    with pytest.raises(ValueError, match="curriculum state"):
+        same.restore({"levels": [1, 2]})

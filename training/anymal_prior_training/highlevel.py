@@ -30,7 +30,7 @@ from anymal_prior_sim.params import ConfigError, Spec, read_yaml_mapping, valida
 from . import config as cfgmod
 from .envs.frozen_prior import FrozenPrior
 from .envs.highlevel_env import LATENT_SIZE, HighLevelEnv, StudentObservation
-from .checkpoints import load_checkpoint, weights_only
+from .checkpoints import CheckpointError, load_checkpoint, weights_only
 from .lowlevel import PPO_SCHEMA, git_commit, resume, runner_config
 from .models.encoded_mlp import ENCODERS_SPEC
 
@@ -132,6 +132,31 @@ def set_residual_noise(runner, std: float) -> None:
             raise ConfigError("ppo.residual_noise_std: the actor's distribution has no std parameter to set")
 
 
+def keep_curriculum(runner, env: HighLevelEnv) -> None:
+    """Every checkpoint the runner writes carries the curriculum's levels (rsl-rl's ``infos``; the
+    export's weights-only checkpoint keeps them), so that a resumed run goes on where it stood."""
+    if env.curriculum is None:
+        return
+    save = runner.save
+
+    def save_with_levels(path: str, infos: dict | None = None) -> None:
+        save(path, {**(infos or {}), "curriculum": env.curriculum.state()})
+
+    runner.save = save_with_levels
+
+
+def restore_curriculum(env: HighLevelEnv, checkpoint: str | pathlib.Path) -> list[str]:
+    """The curriculum levels a checkpoint carries, if any (checkpoints from before they did: none,
+    the levels start at 0..start_level). Returns the terrain types restored."""
+    infos = load_checkpoint(checkpoint).get("infos") or {}
+    if not isinstance(infos, dict) or "curriculum" not in infos:
+        return []
+    try:
+        return env.restore_curriculum(infos["curriculum"])
+    except ValueError as e:
+        raise CheckpointError(f"{checkpoint}: {e}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -166,9 +191,12 @@ def main(argv: list[str] | None = None) -> int:
     from rsl_rl.runners import OnPolicyRunner
 
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=str(out), device="cpu")
+    keep_curriculum(runner, env)
     if args.resume:
         resume(runner, args.resume)
-        print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}")
+        types = restore_curriculum(env, args.resume)
+        print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
+              + (f"; curriculum levels of {', '.join(types)} restored" if types else ""))
     set_residual_noise(runner, cfg["ppo"]["residual_noise_std"])
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0

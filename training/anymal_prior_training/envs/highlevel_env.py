@@ -250,6 +250,17 @@ class HighLevelEnv(VecEnv):
         self._obs = self._observations()
         return self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done), extras
 
+    def restore_curriculum(self, state: dict) -> list[str]:
+        """Curriculum levels saved by an earlier run (``Curriculum.state``, a checkpoint's
+        ``infos``): every robot starts a new episode on its restored level. Returns the types
+        restored (none without a curriculum)."""
+        if self.curriculum is None:
+            return []
+        types = self.curriculum.restore(state)
+        self.reset_envs(np.arange(self.num_envs))
+        self._obs = self._observations()
+        return types
+
     # --- internals ---------------------------------------------------------------------------
     def reset_envs(self, ids: np.ndarray) -> None:
         """The robot's tile (its curriculum level's, else a random one), within ``spawn_jitter`` x its

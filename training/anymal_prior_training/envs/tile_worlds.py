@@ -106,6 +106,34 @@ class Curriculum:
     def update(self, ids: np.ndarray, outcome: CurriculumOutcome) -> None:
         self.level[ids] = next_levels(self.level[ids], outcome, self.top, self.rng)
 
+    def state(self) -> dict:
+        """The levels by terrain type, for a checkpoint: a resumed run goes on where this one stood
+        instead of climbing from levels 0..start_level again (10-15 minutes of a run here)."""
+        return {"num_levels": self.num_levels,
+                "levels": {name: self.level[self.type_of == k].tolist() for k, name in enumerate(self.types)}}
+
+    def restore(self, state: dict) -> list[str]:
+        """Levels from ``state()`` of an earlier run: each robot of a type takes a saved level of that
+        type (the same ones in order when the counts match, else drawn from them), rescaled when the
+        number of levels differs; types the state lacks keep their start levels. Returns the types
+        restored. A malformed state is a ValueError naming what is wrong."""
+        if not isinstance(state, dict) or not isinstance(state.get("levels"), dict) \
+                or not isinstance(state.get("num_levels"), int) or state["num_levels"] < 1:
+            raise ValueError(f"curriculum state: expected {{'num_levels': int >= 1, 'levels': {{type: [int]}}}}, got {state!r:.200}")
+        old_top, restored = state["num_levels"] - 1, []
+        for k, name in enumerate(self.types):
+            saved = np.asarray(state["levels"].get(name, []), dtype=np.float64)
+            if saved.size == 0:
+                continue
+            if saved.ndim != 1 or not np.isfinite(saved).all() or saved.min() < 0 or saved.max() > old_top:
+                raise ValueError(f"curriculum state: levels of {name!r} must lie in 0..{old_top}, got {saved.tolist()!r:.200}")
+            ids = np.flatnonzero(self.type_of == k)
+            picked = saved if len(saved) == len(ids) else self.rng.choice(saved, len(ids))
+            scaled = picked * (self.top / old_top) if old_top > 0 else np.zeros(len(ids))
+            self.level[ids] = np.clip(np.rint(scaled), 0, self.top).astype(np.int64)
+            restored.append(name)
+        return restored
+
     def mean_levels(self) -> dict[str, float]:
         return {name: float(self.level[self.type_of == k].mean()) for k, name in enumerate(self.types)
                 if (self.type_of == k).any()}
