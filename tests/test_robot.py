@@ -90,3 +90,13 @@ def test_motor_gives_no_drive_torque_past_its_velocity_limit():
             assert d.ctrl[2] <= 0.0
         mujoco.mj_step(m, d)
     assert fast > 0  # the case was exercised
+
+
+def test_spawn_base_height_stands_on_the_highest_ground_under_base_and_feet():
+    step = lambda p: np.where(p[..., 0] > 0.2, 0.15, 0.0)  # a 15 cm step ahead of x = 0.2  # noqa: E731
+    on_flat, facing_step, facing_away = R.spawn_base_height(step, np.array([[-1.0, 0.0], [0.0, 0.0], [0.0, 0.0]]),
+                                                            np.array([0.0, 0.0, np.pi]))
+    assert on_flat == pytest.approx(R.DEFAULT_BASE_HEIGHT + R.SPAWN_CLEARANCE)
+    assert facing_step == pytest.approx(0.15 + R.DEFAULT_BASE_HEIGHT + R.SPAWN_CLEARANCE)  # front feet (x ~ 0.37) on it
+    assert facing_away == pytest.approx(0.15 + R.DEFAULT_BASE_HEIGHT + R.SPAWN_CLEARANCE)  # hind feet, turned
+    assert R.spawn_base_height(step, np.array([-0.5, 0.0]), 0.0).shape == (1,)  # one pose

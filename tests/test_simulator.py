@@ -77,7 +77,7 @@ def test_set_terrain_rebuilds_and_respawns_on_top():
     z = sim.base_state().position[2]
     top = sim.terrain.height_at(np.array(sim.terrain.spawn))
     assert top == pytest.approx(8 * 0.25)
-    assert z == pytest.approx(top + R.DEFAULT_BASE_HEIGHT, abs=0.01)
+    assert z == pytest.approx(top + R.DEFAULT_BASE_HEIGHT + R.SPAWN_CLEARANCE, abs=0.01)
     with pytest.raises(ValueError):
         sim.set_terrain("moon", 0.5, 0)
     assert sim.terrain.name == "stairs_down"  # a refused request changes nothing

@@ -62,6 +62,7 @@ for _leg in LEG_NAMES:
     DEFAULT_JOINT_POS[f"{_leg}_HFE"] = 0.4 if _front else -0.4
     DEFAULT_JOINT_POS[f"{_leg}_KFE"] = -0.8 if _front else 0.8
 DEFAULT_BASE_HEIGHT = 0.6
+SPAWN_CLEARANCE = 0.02  # [m] above the highest ground under the base and feet: no foot starts inside a step
 
 # Limits. HFE/KFE have +-9.42 rad in the URDF: effectively unlimited, so not enforced as joint limits.
 JOINT_LOWER: dict[str, float] = {}
@@ -209,6 +210,20 @@ def foot_positions_base(q: np.ndarray) -> np.ndarray:
         p = haa + (r1 @ hfe) + (r2 @ kfe) + (r3 @ foot)
         feet.append(p)
     return np.stack(feet, axis=-2)
+
+
+def spawn_base_height(ground_at, xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Base heights [N] for the default pose at ``xy`` [N, 2] with headings ``yaw`` [N]; ``ground_at``
+    maps points [N, 5, 2] to heights [N, 5]. The simulator, the training environments and the
+    evaluation spawn by this one rule, so that a robot starts the same way wherever it is measured:
+    on stairs or a slope the highest of the ground under the base and under its four feet decides,
+    or a foot would start inside a step."""
+    xy, yaw = np.atleast_2d(np.asarray(xy, dtype=np.float64)), np.atleast_1d(np.asarray(yaw, dtype=np.float64))
+    feet = foot_positions_base(DEFAULT_Q)[:, :2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], 1)  # [N, 2, 2], body -> world
+    points = np.concatenate([xy[:, None, :] + np.einsum("fj,nij->nfi", feet, rot), xy[:, None, :]], axis=1)
+    return np.asarray(ground_at(points)).max(axis=-1) + DEFAULT_BASE_HEIGHT + SPAWN_CLEARANCE
 
 
 # --- the kinematic tree, for /tf and the URDF ------------------------------------------------

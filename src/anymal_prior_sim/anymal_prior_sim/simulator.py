@@ -108,11 +108,8 @@ class Simulator:
         mujoco.mj_resetData(m, d)
         d.time = now
         x, y = self.terrain.spawn if xy is None else xy
-        feet = R.foot_positions_base(R.DEFAULT_Q)[:, :2]
-        c, s = np.cos(yaw), np.sin(yaw)
-        feet_world = np.array([x, y]) + feet @ np.array([[c, s], [-s, c]])
-        ground = float(max(self.terrain.height_at(feet_world).max(), self.terrain.height_at(np.array([x, y]))))
-        d.qpos[:3] = (x, y, ground + R.DEFAULT_BASE_HEIGHT)
+        z = float(R.spawn_base_height(self.terrain.height_at, np.array([x, y]), yaw)[0])
+        d.qpos[:3] = (x, y, z)
         d.qpos[3:7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
         d.qpos[self._qadr] = R.DEFAULT_Q
         self._q_target = R.DEFAULT_Q.copy()

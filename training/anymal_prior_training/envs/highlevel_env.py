@@ -276,11 +276,7 @@ class HighLevelEnv(VecEnv):
         xy = np.array([t.center for t in tiles]) + self.rng.uniform(-jitter, jitter, (k, 2)) * np.array([[t.size] for t in tiles])
         yaw = self.rng.uniform(-np.pi, np.pi, k)
         qpos = np.zeros((k, self.backend.model.nq))
-        feet = R.foot_positions_base(R.DEFAULT_Q)[:, :2]
-        c, s = np.cos(yaw), np.sin(yaw)
-        feet_w = xy[:, None, :] + np.einsum("fj,nij->nfi", feet, np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], 1))
-        ground = np.maximum(self.worlds.height_at(feet_w, tile).max(-1), self.worlds.height_at(xy[:, None], tile)[:, 0])
-        qpos[:, :2], qpos[:, 2] = xy, ground + R.DEFAULT_BASE_HEIGHT + 0.02
+        qpos[:, :2], qpos[:, 2] = xy, R.spawn_base_height(lambda p: self.worlds.height_at(p, tile), xy, yaw)
         qpos[:, 3:7] = np.stack([np.cos(yaw / 2), np.zeros(k), np.zeros(k), np.sin(yaw / 2)], -1)
         qpos[:, self.backend.qadr] = R.DEFAULT_Q
         self.backend.set_state(ids, qpos, np.zeros((k, self.backend.model.nv)))

@@ -139,7 +139,7 @@ def compare_with_batch(terrain: str, steps: int, n: int = 4) -> list[dict]:
     qpos, qvel = np.zeros((n, model.nq)), np.zeros((n, model.nv))
     x, y = tr.spawn
     qpos[:, 0], qpos[:, 1], qpos[:, 3] = x + 0.3 * np.arange(n), y, 1.0
-    qpos[:, 2] = tr.height_at(np.array([[x, y]]))[0] + R.DEFAULT_BASE_HEIGHT + 0.02
+    qpos[:, 2] = R.spawn_base_height(tr.height_at, qpos[:, :2], np.zeros(n))
     qpos[:, backends[1].qadr] = R.DEFAULT_Q
     for b in backends:
         b.set_state(np.arange(n), qpos, qvel)
