@@ -7,12 +7,13 @@ the position target (``stop_damping``, 5 N m s/rad in the nodes' parameter files
 ROS-free: the simulator walks the shipped prior through the policy core toward a goal 5 m ahead on
 flat ground, the odometry goes stale (0.5 s old) at seeded moments of the walk, and the core's safe stop holds
 the robot for 2.5 s. With ``stop_damping`` 0 (the snap to the plain default stance) some of these
-stops fall (1 of these 40) and the base rocks further; with the shipped value it rocks less.
+stops fall (1 of these 40 with the simulator's earlier spawn, none with today's, 2 cm higher) and
+the base rocks further; with the shipped value it rocks less.
 
 Falls are rare either way (the simulator's sweep: 22 of 240 stops undamped, 5 of 240 damped), so 40
 stops cannot tell the rules apart by falls alone without luck; the test asserts the rocking, a
 continuous measure: the median over the stops of the base's peak tilt after the stop (measured:
-0.117 rad undamped, 0.081 damped), and at most one fall."""
+0.127 rad undamped, 0.101 damped; with the earlier spawn 0.117 and 0.081), and at most one fall."""
 
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ SHIPPED = ROOT / "training" / "artifacts" / "lowlevel"
 POLICY_YAML = ROOT / "src" / "anymal_prior_policy" / "config" / "policy.yaml"
 BRIDGE_YAML = ROOT / "src" / "anymal_prior_sim" / "config" / "bridge.yaml"
 MIN_BASE_HEIGHT, MAX_TILT = 0.25, 0.7  # the fault harness's fall rule (training/configs/highlevel.yaml)
-MAX_MEDIAN_TILT = 0.10  # [rad] between the two rules' medians (0.117 undamped, 0.081 damped)
+MAX_MEDIAN_TILT = 0.115  # [rad] between the two rules' medians (0.127 undamped, 0.101 damped)
 STOPS = 1.0 + np.random.default_rng(1).uniform(1.5, 4.0, size=40)  # [s] of walking before each stop
 HOLD_S = 2.5
 
