@@ -25,7 +25,7 @@ env:
   latent_phase_scale: 0.05     # [cycles] per unit of the latent action's phase entries
   residual_scale: 0.2          # [prior action units] per unit of the residual action
   clip_actions: 100.0
-  spawn_jitter: 0.25           # spawn within +-0.25 x a tile's size of its centre
+  spawn_jitter: 0.06           # spawn within +-0.06 x a tile's size of its centre: on its flat 2 m platform, where eval_highlevel and legged_gym start a robot (0.25 until run s18b)
   episode_length_s: 20.0
   goal_interval_s: 10.0        # T: a new goal this often (two per episode)
   goal_distance: [1.0, 5.0]    # [m] from the robot, a random direction, on its tile
