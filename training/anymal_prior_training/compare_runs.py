@@ -5,8 +5,9 @@
 
 Prints, per run, iterations done, mean collection and learning time per iteration, and the mean
 reward and episode length reached at the same wall time as the shortest run; plots both curves.
-``--windows A:B``: the mean reward (and, for distillation, behaviour loss) over logged iterations
-A to B-1 of each run. Logs may be gzipped.
+``--windows A:B``: the mean reward (and, where the log has them, the distillation's behaviour loss,
+the teacher's reached and fall rates and curriculum levels) over logged iterations A to B-1 of
+each run, as a Python slice (``--windows=-100:``: the last 100). Logs may be gzipped.
 """
 
 from __future__ import annotations
@@ -30,6 +31,10 @@ OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)",  # distillation's; Na
             "reached": r"Episode/reached_rate:\s+([\d.]+)", "fall": r"Episode/fall_rate:\s+([\d.]+)",  # the teacher's
             **{f"level/{t}": rf"Curriculum/{t}:\s+([\d.]+)" for t in
                ("flat", "stairs_up", "stairs_down", "slope_up", "slope_down", "boxes", "boxes_obstacles", "obstacles")}}
+
+# what a window prints beside the mean reward, where the log has it: (key, label, decimals)
+WINDOW_EXTRAS = [("behavior", "behaviour loss", 4), ("reached", "reached", 2), ("fall", "falls", 2),
+                 *((k, k, 2) for k in OPTIONAL if k.startswith("level/"))]
 
 
 def parse(path: pathlib.Path) -> dict[str, np.ndarray]:
@@ -58,17 +63,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("logs", nargs="+")
     ap.add_argument("--out", default=None)
     ap.add_argument("--smooth", type=int, default=10)
-    ap.add_argument("--windows", nargs="*", default=[], metavar="A:B", help="logged iterations A..B-1")
+    ap.add_argument("--windows", nargs="*", default=[], metavar="A:B",
+                    help="logged iterations A..B-1, as Python slices (--windows=-100: the last 100)")
     args = ap.parse_args(argv)
     runs = {pathlib.Path(p).stem: parse(pathlib.Path(p)) for p in args.logs}
     for name, r in runs.items():
         for w in args.windows:
-            a, b = (int(x) for x in w.split(":"))
-            if a >= len(r["reward"]):
+            a, b = (int(x) if x else None for x in w.split(":"))
+            if a is not None and a >= len(r["reward"]):
                 continue
-            beh = r["behavior"][a:b]
-            extra = f", behaviour loss {np.nanmean(beh):.4f}" if np.isfinite(beh).any() else ""
-            print(f"{name} [{a}, {b}): mean reward {r['reward'][a:b].mean():.2f}{extra}")
+            extra = "".join(f", {label} {np.nanmean(r[k][a:b]):.{digits}f}" for k, label, digits in WINDOW_EXTRAS
+                            if np.isfinite(r[k][a:b]).any())
+            print(f"{name} [{w}): mean reward {r['reward'][a:b].mean():.2f}{extra}")
     horizon = min(r["elapsed"][-1] for r in runs.values() if len(r["elapsed"]))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for name, r in runs.items():
