@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections import Counter
 
 from dataclasses import dataclass
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -212,7 +212,7 @@ def foot_positions_base(q: np.ndarray) -> np.ndarray:
     return np.stack(feet, axis=-2)
 
 
-def spawn_base_height(ground_at, xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+def spawn_base_height(ground_at: Callable[[np.ndarray], np.ndarray], xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Base heights [N] for the default pose at ``xy`` [N, 2] with headings ``yaw`` [N]; ``ground_at``
     maps points [N, 5, 2] to heights [N, 5]. The simulator, the training environments and the
     evaluation spawn by this one rule, so that a robot starts the same way wherever it is measured:
