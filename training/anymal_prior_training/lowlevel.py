@@ -97,9 +97,19 @@ def runner_config(cfg: dict, experiment: str = "lowlevel") -> dict:
                       "num_mini_batches": p["num_mini_batches"], "clip_param": p["clip_param"], "gamma": p["gamma"],
                       "lam": p["lam"], "entropy_coef": p["entropy_coef"], "learning_rate": p["learning_rate"],
                       "schedule": p["schedule"], "desired_kl": p["desired_kl"], "max_grad_norm": 1.0},
-        "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": p["init_noise_std"]}},
+        "actor": {**model, "distribution_cfg": distribution_config(p)},
         "critic": dict(model),
     }
+
+
+def distribution_config(p: dict) -> dict:
+    """The actor's output distribution: rsl-rl's Gaussian, or with the high-level's
+    ``ppo.noise_correlation`` > 0 the same Gaussian sampled with time-correlated noise
+    (``models/colored_noise.py``)."""
+    if p.get("noise_correlation", 0.0) > 0.0:
+        from .models.colored_noise import DISTRIBUTION_CLASS
+        return {"class_name": DISTRIBUTION_CLASS, "init_std": p["init_noise_std"], "correlation": p["noise_correlation"]}
+    return {"class_name": "GaussianDistribution", "init_std": p["init_noise_std"]}
 
 
 def make_library(fld_dir: pathlib.Path, data: str | None, seconds: float = 8.0) -> MotionLibrary:
