@@ -8,6 +8,7 @@ from anymal_prior_training import compare_runs
 def block(it: int, reward: float, fall: float, stairs: float) -> str:
     return (f"Learning iteration {it}/100\n Collection time: 1.0s\n Learning time: 0.5s\n Mean reward: {reward}\n"
             f" Mean episode length: 500.0\n Episode/fall_rate: {fall}\n Curriculum/stairs_up: {stairs}\n"
+            f" Falls/stairs_up: {fall / 4}\n"
             f" Time elapsed: 00:00:{it:02d}\n")
 
 
@@ -17,5 +18,5 @@ def test_a_window_of_the_last_iterations_gives_reward_falls_and_levels(tmp_path,
     assert compare_runs.main([str(log), "--smooth", "1", "--windows=-2:"]) == 0
     assert compare_runs.main([str(log), "--smooth", "1", "--windows", "0:1"]) == 0
     out = capsys.readouterr().out
-    assert "[-2:): mean reward 2.50, falls 0.25, level/stairs_up 5.00" in out  # iterations 2 and 3
-    assert "[0:1): mean reward 0.00, falls 0.00, level/stairs_up 0.00" in out and "reached" not in out
+    assert "[-2:): mean reward 2.50, falls 0.25, level/stairs_up 5.00, falls/stairs_up 0.06" in out  # iterations 2 and 3
+    assert "[0:1): mean reward 0.00, falls 0.00, level/stairs_up 0.00, falls/stairs_up 0.00" in out and "reached" not in out

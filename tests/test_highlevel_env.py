@@ -286,3 +286,24 @@ def test_a_resumed_run_goes_on_at_the_saved_curriculum_levels(tmp_path, capsys):
     assert "curriculum levels of" in capsys.readouterr().out
     resumed = torch.load(sorted((tmp_path / "b").glob("model_*.pt"))[-1], weights_only=False)
     assert sum(resumed["infos"]["curriculum"]["levels"].values(), []) == [2] * 4  # 4 steps end no episode
+
+
+def test_falls_and_reached_goals_are_logged_by_terrain_type(prior):
+    cfg = _cfg(terrain="curriculum", curriculum=True, curriculum_levels=2, tile_size=4.0,
+               terrain_shares={"stairs_up": 1.0, "flat": 1.0})
+    env = HighLevelEnv(cfg, prior, seed=3)
+    kind = [env.curriculum.types[k] for k in env.curriculum.type_of]
+    fallen = kind.index("stairs_up")
+    qpos, qvel = env.backend.qpos.copy(), np.zeros_like(env.backend.qvel)
+    qpos[fallen, 3:7] = [0.0, 1.0, 0.0, 0.0]  # upside down
+    env.backend.set_state(np.array([fallen]), qpos[fallen:fallen + 1], qvel[:1])
+    env.state = env.backend.read()
+    _, _, done, extras = env.step(torch.zeros(4, 28))
+    assert done.numpy().tolist() == [i == fallen for i in range(4)]
+    log = extras["log"]
+    assert log["Falls/stairs_up"].tolist() == [1.0] and "Falls/flat" not in log  # one episode ended, a stairs robot's
+    # a goal interval that ends counts as reached or not, by the robot's type
+    env.goal_start[:] = env.episode_length_buf.numpy() - env.goal_steps
+    env.goal[:] = env.state["qpos"][:, :2]  # every robot on its goal
+    _, _, _, extras = env.step(torch.zeros(4, 28))
+    assert extras["log"]["Reached/flat"].tolist() == [1.0, 1.0] and extras["log"]["Reached/stairs_up"].tolist() == [1.0, 1.0]

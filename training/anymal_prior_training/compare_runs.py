@@ -24,17 +24,22 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from anymal_prior_sim.terrain import TILE_TYPES as TYPES  # noqa: E402
+
 FIELDS = {"reward": r"Mean reward:\s+(-?[\d.]+)", "length": r"Mean episode length:\s+([\d.]+)",
           "collection": r"Collection time:\s+([\d.]+)s", "learning": r"Learning time:\s+([\d.]+)s",
           "elapsed": r"Time elapsed:\s+(\d+):(\d+):(\d+)"}
 OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)",  # distillation's; NaN where absent
             "reached": r"Episode/reached_rate:\s+([\d.]+)", "fall": r"Episode/fall_rate:\s+([\d.]+)",  # the teacher's
             **{f"level/{t}": rf"Curriculum/{t}:\s+([\d.]+)" for t in
-               ("flat", "stairs_up", "stairs_down", "slope_up", "slope_down", "boxes", "boxes_obstacles", "obstacles")}}
+               TYPES},
+            # per-episode falls and per-goal reached shares by terrain type (logs from 2026-12-23 on)
+            **{f"falls/{t}": rf"Falls/{t}:\s+([\d.]+)" for t in TYPES},
+            **{f"reached/{t}": rf"Reached/{t}:\s+([\d.]+)" for t in TYPES}}
 
 # what a window prints beside the mean reward, where the log has it: (key, label, decimals)
 WINDOW_EXTRAS = [("behavior", "behaviour loss", 4), ("reached", "reached", 2), ("fall", "falls", 2),
-                 *((k, k, 2) for k in OPTIONAL if k.startswith("level/"))]
+                 *((k, k, 2) for k in OPTIONAL if k.startswith(("level/", "falls/", "reached/")))]
 
 
 def parse(path: pathlib.Path) -> dict[str, np.ndarray]:

@@ -230,6 +230,8 @@ class HighLevelEnv(VecEnv):
             self.goals_given[ended] += 1
             self.goals_reached[ended] += reached
             extras["log"]["Episode/reached_rate"] = float(reached.mean())
+            if self.curriculum is not None:
+                extras["log"].update(self._by_type("Reached", ended, reached))
         ids = np.flatnonzero(done)
         if len(ids):
             extras["log"].update(self.rewards.pop_episode_sums(ids, steps[ids] * self.dt))
@@ -241,6 +243,7 @@ class HighLevelEnv(VecEnv):
             extras["log"]["Episode/goal_distance"] = float(np.linalg.norm(goal_b[ids], axis=-1).mean())
             if self.curriculum is not None:
                 self.curriculum.update(ids, CurriculumOutcome(fell[ids], self.goals_given[ids], self.goals_reached[ids]))
+                extras["log"].update(self._by_type("Falls", ids, fell[ids]))
                 extras["log"].update({f"Curriculum/{k}": v for k, v in self.curriculum.mean_levels().items()})
             self.reset_envs(ids)
         regoal = np.setdiff1d(ended, ids)
@@ -262,6 +265,14 @@ class HighLevelEnv(VecEnv):
         return types
 
     # --- internals ---------------------------------------------------------------------------
+    def _by_type(self, prefix: str, ids: np.ndarray, flags: np.ndarray) -> dict[str, torch.Tensor]:
+        """``{prefix/type: the flags of that type's robots}``, one entry per episode or goal: rsl-rl's
+        logger concatenates them over an iteration, so the logged mean is the iteration's share by
+        terrain type (where the overall Episode/ rates hide which terrain the falls come from)."""
+        kinds = self.curriculum.type_of[ids]
+        return {f"{prefix}/{name}": torch.from_numpy(flags[kinds == k].astype(np.float32))
+                for k, name in enumerate(self.curriculum.types) if (kinds == k).any()}
+
     def reset_envs(self, ids: np.ndarray) -> None:
         """The robot's tile (its curriculum level's, else a random one), within ``spawn_jitter`` x its
         size of its centre, standing in the default pose with a random heading; a new goal."""
