@@ -1,16 +1,20 @@
 """The policy killed mid-walk, ROS-free: what the bridge's gate does in the wait before its stop.
 
   python tests/benchmarks/policy_kill_stop.py [--timeouts 0.1 0.06 0.04 0.02]
-      [--stops 80] [--seed 2] [--damping 5] [--out outputs/policy_kill_stop.json]
+      [--stops 80] [--seed 2] [--damping 5] [--terrain flat | slope_down] [--level-time 1.0]
+      [--out outputs/policy_kill_stop.json]
 
 The simulator walks the shipped prior (motion control, the policy core, a goal 5 m ahead on
-`flat`); every control period the "policy" answers the state with its target, which goes through a
-``commands.CommandGate`` as the bridge's ``/joint_targets`` callback hands it over (stamped with the
+`flat`, or down the fault harness's `slope_down`); every control period the "policy" answers the
+state with its target, which goes through a ``commands.CommandGate`` as the bridge's ``/joint_targets`` callback hands it over (stamped with the
 simulation time it arrived at, the state's), and the bridge's period asks the gate for its target
 with the period's measured joint velocities. At a seeded moment of the walk the policy stops
 answering (SIGKILL) and the gate alone drives the robot for 2.5 s. Per timeout: the stops
 that fell (the fault harness's rule: base lower than 0.25 m or tilted past 0.7) and the median
 over the stops of the base's peak tilt after the kill.
+
+``--level-time`` turns the stop's stance level by the base's mean gravity over that many seconds of
+the walk (``commands.GravityMean``; 0, the bridge's setting, is the plain stance).
 
 Why ROS-free: a harness trial takes a minute and its kill lands where the loaded machine lets it;
 here the same seeded moments are stopped under every timeout, so the timeouts are compared on the
@@ -51,13 +55,13 @@ def fallen(sim: Simulator) -> bool:
 
 
 def kill_mid_walk(ll: LowLevel, walk_s: float, gate: CommandGate, hold_s: float = HOLD_S,
-                  silent: int | None = None) -> dict:
+                  silent: int | None = None, terrain: str = "flat") -> dict:
     """Walk ``walk_s`` after the goal, then no more commands (``silent`` given: for that many periods,
     a stalled policy, which then answers again); the gate holds the robot ``hold_s``.
 
     Returns whether and when (after the kill) it fell, the peak tilt after the kill, and how many
     periods after the kill ran on the last walking target (in full or blended)."""
-    sim = Simulator(SimConfig(terrain="flat", seed=0, lidar_caster="mujoco"))
+    sim = Simulator(SimConfig(terrain=terrain, seed=0, lidar_caster="mujoco"))
     core = PolicyCore(ll, CoreParams(control="motion"))
     dt = R.Timing().control_dt
     spawn = sim.base_state().position.copy()
@@ -78,7 +82,8 @@ def kill_mid_walk(ll: LowLevel, walk_s: float, gate: CommandGate, hold_s: float 
             gate.submit(sim.time, R.JOINT_NAMES, r.q_target)
         elif not gate.timed_out(sim.time):
             held += 1
-        sim.set_joint_targets(gate.target(sim.time, qd))
+        gravity = R.quat_wxyz_to_matrix(sim.base_state().quat_wxyz).T @ np.array([0.0, 0.0, -1.0])
+        sim.set_joint_targets(gate.target(sim.time, qd, gravity))
         sim.step_control()
         if dead:
             if walked is None:
@@ -106,6 +111,9 @@ def main() -> int:
     ap.add_argument("--damping", type=float, default=5.0)
     ap.add_argument("--lowlevel", default=str(SHIPPED))
     ap.add_argument("--stall", type=int, default=0, help="the policy misses this many periods, then answers again (0: killed)")
+    ap.add_argument("--terrain", default="flat", help="the simulator's terrain (slope_down: the fault harness's)")
+    ap.add_argument("--level-time", type=float, default=0.0,
+                    help="[s] the gate levels the stop's stance by the base's mean gravity over this long (0: off)")
     ap.add_argument("--out", default="")
     args = ap.parse_args()
     ll = LowLevel(pathlib.Path(args.lowlevel))
@@ -113,7 +121,8 @@ def main() -> int:
     results = {}
     for timeout in args.timeouts:
         t0 = time.monotonic()
-        rows = [kill_mid_walk(ll, w, CommandGate(timeout, args.damping), silent=args.stall or None) for w in walks]
+        rows = [kill_mid_walk(ll, w, CommandGate(timeout, args.damping, args.level_time), silent=args.stall or None,
+                              terrain=args.terrain) for w in walks]
         s = summary(rows)
         results[f"{timeout:g}"] = {**s, "rows": rows}
         print(f"{f'stall {args.stall} ' if args.stall else ''}timeout {timeout:5.3f} s: {s['falls']:2d} of {s['stops']} fell, "
