@@ -2,6 +2,8 @@
 
 import gzip
 
+import numpy as np
+
 from anymal_prior_training import compare_runs
 
 
@@ -20,3 +22,8 @@ def test_a_window_of_the_last_iterations_gives_reward_falls_and_levels(tmp_path,
     out = capsys.readouterr().out
     assert "[-2:): mean reward 2.50, falls 0.25, level/stairs_up 5.00, falls/stairs_up 0.06" in out  # iterations 2 and 3
     assert "[0:1): mean reward 0.00, falls 0.00, level/stairs_up 0.00, falls/stairs_up 0.00" in out and "reached" not in out
+
+
+def test_wall_time_adds_up_across_restarts_in_one_log():
+    np.testing.assert_array_equal(compare_runs.running_time(np.array([10.0, 20.0, 5.0, 15.0, 3.0])),
+                                  [10.0, 20.0, 25.0, 35.0, 38.0])

@@ -60,7 +60,21 @@ def parse(path: pathlib.Path) -> dict[str, np.ndarray]:
                 vals[k] = float(m.group(1)) if m else float("nan")
             for k, v in vals.items():
                 out[k].append(v)
-    return {k: np.array(v, dtype=float) for k, v in out.items()}
+    arrays = {k: np.array(v, dtype=float) for k, v in out.items()}
+    arrays["elapsed"] = running_time(arrays["elapsed"])
+    return arrays
+
+
+def running_time(elapsed: np.ndarray) -> np.ndarray:
+    """Wall time that keeps adding up across restarts: a log that holds several runs, each resumed
+    from the last (a process restarted mid-run), starts its clock again at each; each restart goes
+    on from the time the run before it had reached."""
+    out, offset = elapsed.astype(float).copy(), 0.0
+    for i in range(1, len(out)):
+        if elapsed[i] < elapsed[i - 1]:
+            offset += elapsed[i - 1]
+        out[i] = elapsed[i] + offset
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
