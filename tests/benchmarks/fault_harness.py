@@ -363,7 +363,14 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
                     spin()
                 t_end = next(s[0] for s in w.states if s[4] > wall_restart)
             else:
-                wait_for(lambda: w.scans and w.scans[-1][0] > t_fault, 60.0, "a foot scan from the restarted perception")
+                sim_restart = w.now
+                try:
+                    wait_for(lambda: w.scans and w.scans[-1][0] > t_fault, 60.0, "a foot scan from the restarted perception")
+                except RuntimeError as e:  # say what the rest of the stack still did (docs/faults.md: a silent restart)
+                    graph = {t: (node.count_publishers(t), node.count_subscribers(t))
+                             for t in ("/joint_states", "/odom", "/elevation_map", "/lidar/points", FOOT_SCAN)}
+                    raise RuntimeError(f"{e}; meanwhile the odometry went on {w.now - sim_restart:.1f} sim s, and the "
+                                       f"monitor saw (publishers, subscribers) {graph}") from None
                 t_end = next(s for s, _ in w.scans if s > t_fault)
         elif fault.kind == "freeze":
             os.kill(procs[fault.target].pid, signal.SIGSTOP)

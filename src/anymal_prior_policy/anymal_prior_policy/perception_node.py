@@ -29,13 +29,14 @@ import numpy as np
 from anymal_prior_msgs.msg import ElevationMap, FootHeightScan, SparseLidarScan
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated, spin_node
+from anymal_prior_sim.node_utils import ConfigError, InputSilence, ThrottledLog, declare_validated, spin_node
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import CloudSerializer, read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
@@ -69,6 +70,7 @@ SCHEMA: dict[str, Spec] = {
     "lidar_frame": Spec(str),
     "publish_markers": Spec(bool),
     "marker_every": Spec(int, 1, 1000),
+    "input_silence_s": Spec(float, 0.0, 600.0),
 }
 MAX_PENDING = 20  # joint states, or clouds, waiting for their odometry
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -98,6 +100,10 @@ class Perception(Node):
         self.map: tuple[float, GridMap, object] | None = None  # (stamp [s], grid, stamp message)
         self.sparse: tuple[float, np.ndarray, str] | None = None  # (cloud stamp, ranges, problem or "")
         self.count = 0
+        inputs = ["/joint_states", "/odom", "/lidar/points"] + (["/elevation_map"] if self.builder is None else [])
+        self.silence = InputSilence(inputs, p["input_silence_s"])
+        if p["input_silence_s"] > 0:
+            self.create_timer(max(0.1, p["input_silence_s"] / 2), self._check_inputs, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(JointState, "/joint_states", self._on_joints, RELIABLE)
         self.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
         self.create_subscription(ElevationMap, "/elevation_map", self._on_map, QoSProfile(depth=1))
@@ -117,7 +123,12 @@ class Perception(Node):
                                f"{p['terrain_source']}; sparse LiDAR {self.cone.num_azimuth}x{self.cone.num_elevation}")
 
     # --- inputs -----------------------------------------------------------------------------
+    def _check_inputs(self) -> None:
+        for line in self.silence.silent({t: self.count_publishers(t) for t in self.silence.topics}):
+            self.warn("warning", line)
+
     def _on_odom(self, msg: Odometry) -> None:
+        self.silence.heard("/odom")
         if msg.header.frame_id != self.p["odom_frame"] or msg.child_frame_id != self.p["base_frame"]:
             self.warn("warning", f"ignoring /odom in frame '{msg.header.frame_id}' -> '{msg.child_frame_id}', "
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
@@ -141,6 +152,7 @@ class Perception(Node):
         self.pending.drain(lambda t, js, _: self._process(t, js), release_before)
 
     def _on_map(self, msg: ElevationMap) -> None:
+        self.silence.heard("/elevation_map")
         if self.builder is not None:
             return
         if msg.header.frame_id != self.p["odom_frame"]:
@@ -174,6 +186,7 @@ class Perception(Node):
         return pts, ""
 
     def _on_cloud(self, msg: PointCloud2) -> None:
+        self.silence.heard("/lidar/points")
         t = to_seconds(msg.header.stamp)
         pts, problem = self._cloud_points(msg)
         if pts is None:
@@ -197,6 +210,7 @@ class Perception(Node):
         self._publish_own_map(cloud_stamp)
 
     def _on_joints(self, msg: JointState) -> None:
+        self.silence.heard("/joint_states")
         self.count += 1
         if (self.count - 1) % self.p["publish_every"]:
             return

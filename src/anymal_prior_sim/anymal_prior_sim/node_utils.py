@@ -55,6 +55,46 @@ class ThrottledLog:
                 raise ValueError(f"ThrottledLog: level {level!r}, expected 'error', 'warning' or 'info'")
 
 
+class InputSilence:
+    """Subscribed topics that went quiet while a publisher still offers them. On a real network, and
+    after a peer was SIGKILLed (Fast DDS shared memory, docs/faults.md), a node can sit with matched
+    publishers and receive nothing; its stale-input stops alone would not say which input is missing
+    or that the publisher is still there. Times are steady seconds; ``clock`` is injectable for tests."""
+
+    def __init__(self, topics: list[str], after_s: float, clock: Callable[[], float] = time.monotonic):
+        if after_s < 0:
+            raise ValueError(f"InputSilence: after_s must be >= 0 (0: off), got {after_s}")
+        self.after_s, self.clock = after_s, clock
+        start = clock()
+        self._last = {t: start for t in topics}  # a topic never heard counts from the node's start
+        self._ever = {t: False for t in topics}
+
+    @property
+    def topics(self) -> list[str]:
+        return list(self._last)
+
+    def heard(self, topic: str) -> None:
+        self._last[topic] = self.clock()
+        self._ever[topic] = True
+
+    def silent(self, publishers: Mapping[str, int]) -> list[str]:
+        """One line per topic that ``publishers`` (topic -> count) says someone offers and that has
+        been silent for ``after_s`` or more while offered (a publisher that is still starting up
+        counts from when it was first seen here, not from this node's start); [] when off."""
+        if self.after_s <= 0:
+            return []
+        now, lines = self.clock(), []
+        for topic in self._last:
+            n = publishers.get(topic, 0)
+            if n <= 0:
+                self._last[topic] = now  # silence counts only while offered
+            elif now - self._last[topic] >= self.after_s:
+                since = "since its last message" if self._ever[topic] else "never, since it was offered"
+                lines.append(f"no {topic} for over {self.after_s:g} s ({since}) while {n} publisher(s) offer it: "
+                             f"a transport that delivers nothing (docs/faults.md), or a publisher that stopped")
+        return lines
+
+
 def ros2_run_path(package: str, executable: str) -> str:
     """Exactly where `ros2 run <package> <executable>` looks: <prefix>/lib/<package>/<executable>."""
     from ament_index_python.packages import get_package_prefix
@@ -109,4 +149,4 @@ def spin_node(make: Callable[[], Node], name: str, fatal: tuple[type[Exception],
     return 0
 
 
-__all__ = ["declare_validated", "ConfigError", "ThrottledLog", "ros2_run_path", "spin_node"]
+__all__ = ["declare_validated", "ConfigError", "InputSilence", "ThrottledLog", "ros2_run_path", "spin_node"]

@@ -1,0 +1,81 @@
+"""Inputs that go quiet while a publisher still offers them are named in the node's log
+(``node_utils.InputSilence``): the case the fault harness met after a SIGKILLed perception node came
+back and received nothing, with the bridge still publishing (docs/faults.md)."""
+
+import pytest
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from anymal_prior_sim import robot as R
+from anymal_prior_sim.node_utils import InputSilence
+from anymal_prior_sim.ros_msgs import stamp
+from ros_helpers import Probe, Process, unique_domain_id
+from test_bridge_ros import DISCOVERY
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_silent_names_only_quiet_topics_that_have_publishers():
+    clock = Clock()
+    s = InputSilence(["/a", "/b", "/c"], 2.0, clock)
+    clock.t += 1.9
+    assert s.silent({"/a": 1, "/b": 1}) == []  # /c: nobody offers it yet
+    clock.t += 0.2
+    s.heard("/b")
+    lines = s.silent({"/a": 1, "/b": 1, "/c": 1})
+    assert len(lines) == 1 and lines[0].startswith("no /a for over 2 s (never, since it was offered) while 1 publisher(s)")
+    clock.t += 1.75  # /c: its silence counts from the last check that found it unoffered (1.9 s after the start)
+    assert [l.split()[1] for l in s.silent({"/a": 1, "/b": 1, "/c": 1})] == ["/a"]
+    clock.t += 0.3
+    lines = s.silent({"/a": 2, "/b": 1, "/c": 1})
+    assert [l.split()[1] for l in lines] == ["/a", "/b", "/c"]
+    assert "2 publisher(s)" in lines[0] and "since its last message" in lines[1]
+
+
+def test_zero_turns_it_off_and_negative_is_an_error():
+    clock = Clock()
+    s = InputSilence(["/a"], 0.0, clock)
+    clock.t += 1e6
+    assert s.silent({"/a": 1}) == []
+    with pytest.raises(ValueError, match="after_s"):
+        InputSilence(["/a"], -1.0)
+
+
+def test_perception_node_logs_an_offered_input_that_sends_nothing():
+    domain = unique_domain_id()
+    proc = Process("anymal_prior_policy", "perception", ["--ros-args", "-p", "input_silence_s:=0.5"], domain)
+    probe = Probe(domain)
+    try:
+        js_pub = probe.node.create_publisher(JointState, "/joint_states", 10)
+        odom_pub = probe.node.create_publisher(Odometry, "/odom", 10)  # offered, never sent
+        probe.spin_until(lambda: js_pub.get_subscription_count() and odom_pub.get_subscription_count(), DISCOVERY,
+                         "perception discovery")
+        js = JointState(name=list(R.JOINT_NAMES), position=R.DEFAULT_Q.tolist())
+        js.header.stamp = stamp(1.0)
+
+        def send_joints(seconds: float) -> None:  # /joint_states keeps coming: it must not be named
+            for _ in range(int(seconds / 0.05)):
+                js_pub.publish(js)
+                probe.spin_for(0.05)
+
+        send_joints(1.0)  # past the start, when both were offered and neither had sent yet
+        flowing = len(proc.output())
+
+        def warned_again() -> bool:
+            send_joints(0.1)
+            return "no /odom for over 0.5 s" in proc.output()[flowing:]
+
+        probe.spin_until(warned_again, 20.0, "the node's warning about /odom (repeated once a second)")
+        late = proc.output()[flowing:]
+    finally:
+        probe.close()
+        out = proc.stop()
+    assert "no /odom for over 0.5 s (never, since it was offered) while 1 publisher(s) offer it" in out, out
+    assert "no /joint_states" not in late and "no /elevation_map" not in out, out  # heard / nobody offers it
+    assert "exit code 0" in out, out
