@@ -27,3 +27,13 @@ def test_a_window_of_the_last_iterations_gives_reward_falls_and_levels(tmp_path,
 def test_wall_time_adds_up_across_restarts_in_one_log():
     np.testing.assert_array_equal(compare_runs.running_time(np.array([10.0, 20.0, 5.0, 15.0, 3.0])),
                                   [10.0, 20.0, 25.0, 35.0, 38.0])
+
+
+def test_a_distillation_window_gives_the_behaviour_and_reconstruction_losses(tmp_path, capsys):
+    text = "".join(f"Learning iteration {i}/10\n Collection time: 1.0s\n Learning time: 0.2s\n Mean reward: 1.0\n"
+                   f" Mean episode length: 100.0\n Mean behavior loss: {0.3 - 0.1 * i:.4f}\n"
+                   f" Mean reconstruction loss: {0.02 * (i + 1):.4f}\n Time elapsed: 00:00:{i:02d}\n" for i in range(2))
+    log = tmp_path / "student.log"
+    log.write_text(text)
+    assert compare_runs.main([str(log), "--smooth", "1", "--windows", "0:2"]) == 0
+    assert "[0:2): mean reward 1.00, behaviour loss 0.2500, reconstruction loss 0.0300" in capsys.readouterr().out

@@ -200,3 +200,53 @@ def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path):
     assert int(saved.stem.split("_")[1]) >= old["iter"]  # the student's iterations go on from the resumed ones
     for k, v in new_teacher.items():
         torch.testing.assert_close(ck["teacher_state_dict"][k], v)
+
+
+def test_reconstruction_decodes_the_teachers_noiseless_terms_and_trains_the_belief(prior, tmp_path):
+    """``student.reconstruction_weight`` > 0: a decoder on the GRU's output reconstructs the teacher
+    observation's exteroception and privileged terms; its loss is logged apart from the behaviour
+    loss, trains the decoder and the GRU, and the export (which drops the decoder) is unchanged."""
+    from anymal_prior_training.distillation import RECONSTRUCTED, load_student_state
+
+    cfg = _cfg(num_envs=4)
+    cfg["student"].update(num_steps_per_env=15, num_learning_epochs=1, save_interval=1, reconstruction_weight=1.0,
+                          reconstruction_dims=[32])
+    env = S.make_env(cfg, seed=0)
+    runner = S.make_runner(cfg, env, str(tmp_path / "run"))
+    runner.load(str(TEACHER))
+    student = runner.alg.student
+    teacher = env.layout.slices()
+    assert student.decoder is not None
+    assert student.reconstruction_index.tolist() == [i for n in RECONSTRUCTED for i in range(teacher[n].start, teacher[n].stop)]
+    assert student.decoder(torch.zeros(1, cfg["student"]["gru_hidden"])).shape[-1] == sum(
+        teacher[n].stop - teacher[n].start for n in RECONSTRUCTED)
+    before = {k: v.clone() for k, v in student.state_dict().items()}
+    runner.learn(2)
+    after = student.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before if k.startswith("decoder."))
+    # the decoder's loss reaches the GRU: its gradient there is not zero
+    obs = env.get_observations()
+    student.train()
+    student.reset()
+    runner.alg.optimizer.zero_grad()
+    student(obs)
+    dec, target = student.reconstructed
+    assert dec.shape == target.shape and torch.equal(target, obs["teacher"][..., student.reconstruction_index])
+    torch.nn.functional.mse_loss(dec, target).backward()
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for n, p in student.named_parameters() if n.startswith("rnn."))
+    # no decoder in the rollout's (no-grad) forward
+    student.reconstructed = None
+    with torch.no_grad():
+        student(obs)
+    assert student.reconstructed is None
+    # the export is the student without the decoder; a student without one loads into a config with one and back
+    ck_path = tmp_path / "run" / "model_1.pt"
+    model = S.load_student(ck_path, cfg, env)
+    assert not any("decoder" in k for k in model.state_dict())
+    plain = _cfg(num_envs=4)
+    S.load_student(ck_path, plain, S.make_env(plain, seed=0))  # the decoder dropped
+    ck = torch.load(ck_path, weights_only=False)
+    no_decoder = {k: v for k, v in ck["student_state_dict"].items() if not k.startswith("decoder.")}
+    assert load_student_state(student, no_decoder) is True  # a fresh decoder
+    with pytest.raises(ValueError, match="does not fit"):
+        load_student_state(student, {k: v for k, v in no_decoder.items() if not k.startswith("mlp.")})

@@ -30,6 +30,7 @@ FIELDS = {"reward": r"Mean reward:\s+(-?[\d.]+)", "length": r"Mean episode lengt
           "collection": r"Collection time:\s+([\d.]+)s", "learning": r"Learning time:\s+([\d.]+)s",
           "elapsed": r"Time elapsed:\s+(\d+):(\d+):(\d+)"}
 OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)",  # distillation's; NaN where absent
+            "reconstruction": r"Mean reconstruction loss:\s+([\d.]+)",  # with student.reconstruction_weight > 0
             "reached": r"Episode/reached_rate:\s+([\d.]+)", "fall": r"Episode/fall_rate:\s+([\d.]+)",  # the teacher's
             **{f"level/{t}": rf"Curriculum/{t}:\s+([\d.]+)" for t in
                TYPES},
@@ -38,7 +39,8 @@ OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)",  # distillation's; Na
             **{f"reached/{t}": rf"Reached/{t}:\s+([\d.]+)" for t in TYPES}}
 
 # what a window prints beside the mean reward, where the log has it: (key, label, decimals)
-WINDOW_EXTRAS = [("behavior", "behaviour loss", 4), ("reached", "reached", 2), ("fall", "falls", 2),
+WINDOW_EXTRAS = [("behavior", "behaviour loss", 4), ("reconstruction", "reconstruction loss", 4),
+                 ("reached", "reached", 2), ("fall", "falls", 2),
                  *((k, k, 2) for k in OPTIONAL if k.startswith(("level/", "falls/", "reached/")))]
 
 

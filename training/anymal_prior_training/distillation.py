@@ -8,7 +8,10 @@ weights load unchanged; ``EncodedTeacherInStudentUnits`` for a teacher trained w
 ``nominal`` observation group. ``LatentDistillation`` measures the error in the teacher's
 own units (phase in ``phase_scale`` cycles, f, a, b in the dataset's std, residuals in
 ``residual_scale``) and takes the phase error the short way round the cycle: a command of phase
-0.99 and one of 0.01 are 0.02 apart, not 0.98.
+0.99 and one of 0.01 are 0.02 apart, not 0.98. With ``reconstruction_weight`` > 0 a decoder on the
+student's belief (the GRU's output) reconstructs the noiseless exteroception and the privileged
+state the teacher observes (``RECONSTRUCTED``), Miki et al. 2022's auxiliary loss; the decoder is
+training's only: the export drops it.
 """
 
 from __future__ import annotations
@@ -16,10 +19,16 @@ from __future__ import annotations
 import torch
 from rsl_rl.algorithms import Distillation
 from rsl_rl.models import MLPModel, RNNModel
+from rsl_rl.modules import MLP
 
 from .envs.highlevel_env import LATENT_SIZE, RESIDUAL_SIZE, absolute_action
 from .models.encoded_mlp import EncodedMLPModel, resolve
 from .models.student import with_last_phase
+
+# the teacher's observation terms the belief decoder reconstructs: the noiseless exteroception and
+# the privileged state (observations.teacher_policy)
+RECONSTRUCTED = ("foot_scan", "sparse_lidar", "foot_force", "leg_contact", "friction", "payload", "push")
+DECODER_PREFIX = "decoder."
 
 
 class _InStudentUnits:
@@ -52,9 +61,22 @@ class StudentRNN(RNNModel):
     approximate with a jump somewhere round the cycle, where the shift is a small smooth number.
     ``models.student.StudentPolicy`` exports the same function (``with_last_phase``)."""
 
-    def __init__(self, obs, obs_groups, obs_set, output_dim, *, latent_start: int, channels: int, **kwargs) -> None:
+    def __init__(self, obs, obs_groups, obs_set, output_dim, *, latent_start: int, channels: int,
+                 reconstruction: dict | None = None, **kwargs) -> None:
         super().__init__(obs, obs_groups, obs_set, output_dim, **kwargs)
         self.latent_start, self.channels = latent_start, channels
+        self.decoder = None
+        self.reconstructed: tuple[torch.Tensor, torch.Tensor] | None = None  # (decoded, target) of the last forward
+        if reconstruction:  # {"index": teacher observation entries, "dims": decoder hidden sizes}
+            self.register_buffer("reconstruction_index", torch.as_tensor(reconstruction["index"], dtype=torch.long),
+                                 persistent=False)
+            self.decoder = MLP(self.rnn.rnn.hidden_size, len(reconstruction["index"]), list(reconstruction["dims"]), "elu")
+
+    def get_latent(self, obs, masks=None, hidden_state=None) -> torch.Tensor:
+        belief = super().get_latent(obs, masks, hidden_state)
+        if self.decoder is not None and torch.is_grad_enabled():  # the update's forward, not the rollout's
+            self.reconstructed = (self.decoder(belief), obs["teacher"][..., self.reconstruction_index])
+        return belief
 
     def forward(self, obs, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
         out = super().forward(obs, masks, hidden_state, stochastic_output)
@@ -78,16 +100,58 @@ def latent_loss(pred: torch.Tensor, target: torch.Tensor, scale: torch.Tensor) -
 
 
 class LatentDistillation(Distillation):
-    def __init__(self, *args, fab_std: list, phase_scale: float, residual_scale: float, **kwargs) -> None:
+    def __init__(self, *args, fab_std: list, phase_scale: float, residual_scale: float,
+                 reconstruction_weight: float = 0.0, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         scale = action_scale(fab_std, phase_scale, residual_scale)
-        self.loss_fn = lambda pred, target: latent_loss(pred, target, scale)
+        self.reconstruction_weight = reconstruction_weight
+        self._sums = {"behavior": 0.0, "reconstruction": 0.0, "n": 0}
+
+        def loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+            behavior = latent_loss(pred, target, scale)
+            self._sums["behavior"] += behavior.item()
+            self._sums["n"] += 1
+            rec = getattr(self.student, "reconstructed", None)
+            if self.reconstruction_weight <= 0 or rec is None:
+                return behavior
+            self.student.reconstructed = None
+            r = torch.nn.functional.mse_loss(*rec)
+            self._sums["reconstruction"] += r.item()
+            return behavior + self.reconstruction_weight * r
+        self.loss_fn = loss
+
+    def update(self) -> dict[str, float]:
+        """rsl-rl's update; its "behavior" is the behaviour loss alone, "reconstruction" the decoder's."""
+        self._sums.update(behavior=0.0, reconstruction=0.0, n=0)
+        out = super().update()
+        n = max(1, self._sums["n"])
+        out["behavior"] = self._sums["behavior"] / n
+        if self.reconstruction_weight > 0:
+            out["reconstruction"] = self._sums["reconstruction"] / n
+        return out
 
 
-def distillation_config(cfg: dict, fab_std: list, latent_start: int) -> dict:
+def load_student_state(model: torch.nn.Module, state: dict) -> bool:
+    """Load a distillation checkpoint's student into ``model``: exactly, except that a belief decoder
+    may be on one side only (a student distilled without reconstruction resumed with it, or the
+    reverse: the decoder starts fresh, or is dropped); anything else missing or unexpected is an
+    error. True when ``model``'s decoder was not in ``state``."""
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    other = [k for k in missing + unexpected if not k.startswith(DECODER_PREFIX)]
+    if other:
+        raise ValueError(f"student checkpoint does not fit the configured student: missing {missing}, unexpected {unexpected}")
+    return bool(missing)
+
+
+def distillation_config(cfg: dict, fab_std: list, latent_start: int, reconstruction_index: list[int] | None = None) -> dict:
     """rsl-rl's runner configuration from our student config (``configs/student.yaml``) and the
-    teacher's (``configs/highlevel_run.yaml``)."""
+    teacher's (``configs/highlevel_run.yaml``); ``reconstruction_index``: the teacher observation's
+    entries the belief decoder reconstructs (with ``student.reconstruction_weight`` > 0)."""
     s, t, e = cfg["student"], cfg["teacher"]["ppo"], cfg["teacher"]["env"]
+    w = s.get("reconstruction_weight", 0.0)
+    if w > 0 and not reconstruction_index:
+        raise ValueError("student.reconstruction_weight > 0 needs the teacher observation's entries to reconstruct")
+    reconstruction = {"index": list(reconstruction_index), "dims": s["reconstruction_dims"]} if w > 0 else None
     units = {"fab_std": fab_std, "phase_scale": e["latent_phase_scale"], "residual_scale": e["residual_scale"]}
     return {
         "num_steps_per_env": s["num_steps_per_env"], "save_interval": s["save_interval"],
@@ -95,11 +159,11 @@ def distillation_config(cfg: dict, fab_std: list, latent_start: int) -> dict:
         "obs_groups": {"student": ["student"], "teacher": ["teacher"]},
         "algorithm": {"class_name": f"{__name__}:LatentDistillation", "num_learning_epochs": s["num_learning_epochs"],
                       "gradient_length": s["gradient_length"], "learning_rate": s["learning_rate"],
-                      "max_grad_norm": s["max_grad_norm"], **units},
+                      "max_grad_norm": s["max_grad_norm"], "reconstruction_weight": w, **units},
         "student": {"class_name": f"{__name__}:StudentRNN", "latent_start": latent_start, "channels": len(fab_std[0]),
                     "hidden_dims": s["head_dims"], "activation": "elu",
                     "obs_normalization": True, "rnn_type": "gru", "rnn_hidden_dim": s["gru_hidden"],
-                    "rnn_num_layers": s["gru_layers"],
+                    "rnn_num_layers": s["gru_layers"], "reconstruction": reconstruction,
                     # rsl-rl's runner logs the policy's std: a fixed Gaussian, the rollout's exploration
                     "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": s["action_noise_std"]}},
         "teacher": {"class_name": f"{__name__}:TeacherInStudentUnits", "hidden_dims": t["hidden_dims"],

@@ -40,6 +40,7 @@ STUDENT_SCHEMA = {
     "max_grad_norm": Spec(float, 0.0, 1e6), "gru_hidden": Spec(int, 1, 4096), "gru_layers": Spec(int, 1, 8),
     "head_dims": Spec(list, 1, 8192, item=int, min_len=1), "save_interval": Spec(int, 1, 100000),
     "action_noise_std": Spec(float, 0.0, 10.0),
+    "reconstruction_weight": Spec(float, 0.0, 1000.0), "reconstruction_dims": Spec(list, 1, 8192, item=int, min_len=1),
 }
 PROPRIO_SCHEMA = {t.name: Spec(float, 0.0, 10.0) for t in PROPRIO}
 EXTERO_SCHEMA = {f.name: Spec(float, 0.0, 10.0) for f in dataclasses.fields(ExteroNoiseConfig)}
@@ -77,10 +78,12 @@ def make_env(cfg: dict, seed: int = 0):
 def make_runner(cfg: dict, env, log_dir: str | None):
     from rsl_rl.runners import DistillationRunner
 
-    from .distillation import distillation_config
+    from .distillation import RECONSTRUCTED, distillation_config
 
     latent_start = env.student_layout.slices()["latent"].start
-    return DistillationRunner(env, distillation_config(cfg, env.prior.fab_std.tolist(), latent_start),
+    teacher = env.layout.slices()
+    index = [i for name in RECONSTRUCTED for i in range(teacher[name].start, teacher[name].stop)]
+    return DistillationRunner(env, distillation_config(cfg, env.prior.fab_std.tolist(), latent_start, index),
                               log_dir=log_dir, device="cpu")
 
 
@@ -120,9 +123,11 @@ def start_motion_name(lowlevel_manifest: dict, pattern: str) -> str:
 def load_student(checkpoint: str | pathlib.Path, cfg: dict, env) -> StudentPolicy:
     """A distillation checkpoint's student as the exported module (rsl-rl's RNNModel, rebuilt and
     loaded, then copied weight for weight)."""
+    from .distillation import load_student_state
+
     runner = make_runner(cfg, env, None)
     ck = load_checkpoint(checkpoint, ("student_state_dict",))
-    runner.alg.student.load_state_dict(ck["student_state_dict"])
+    load_student_state(runner.alg.student, ck["student_state_dict"])  # the decoder, if any, is not exported
     return StudentPolicy.from_rsl_rl(runner.alg.student)
 
 
@@ -175,9 +180,15 @@ def main(argv: list[str] | None = None) -> int:
     # rsl-rl's load unpickles: each file is first checked to load as weights only
     load_checkpoint(args.teacher, ("actor_state_dict",))
     if args.resume:  # the student (and its optimizer) goes on; the teacher is --teacher's, a newer one or the same
+        from .distillation import load_student_state
+
         ck = load_checkpoint(args.resume, ("student_state_dict", "teacher_state_dict"))
         slim = "optimizer_state_dict" not in ck  # a shipped weights-only checkpoint: a fresh optimizer
-        runner.load(args.resume, load_cfg={"student": True, "teacher": False, "optimizer": not slim, "iteration": True})
+        load_student_state(runner.alg.student, ck["student_state_dict"])
+        had_decoder = any(k.startswith("decoder.") for k in ck["student_state_dict"])
+        if not slim and had_decoder == (runner.alg.student.decoder is not None):  # the same parameters: it goes on
+            runner.alg.optimizer.load_state_dict(ck["optimizer_state_dict"])
+        runner.current_learning_iteration = int(ck["iter"])
     runner.load(args.teacher)  # a PPO checkpoint: rsl-rl loads its actor as the teacher, nothing else
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0

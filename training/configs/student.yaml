@@ -16,6 +16,10 @@ student:
   head_dims: [256, 128]
   save_interval: 25
   action_noise_std: 0.02       # the student's rollout noise, in its action units (not trained: the loss is on the mean)
+  # Miki et al. 2022's auxiliary loss: a decoder on the belief (the GRU's output) reconstructs the noiseless
+  # exteroception and the privileged state (distillation.RECONSTRUCTED); 0: no decoder. Training only: not exported.
+  reconstruction_weight: 0.0
+  reconstruction_dims: [128]
 noise:
   # [physical unit] half-width of uniform noise per proprioceptive term (Isaac Lab's usual values)
   proprio: {base_lin_vel: 0.1, base_ang_vel: 0.2, projected_gravity: 0.05, joint_pos: 0.01, joint_vel: 1.5}
