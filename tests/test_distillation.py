@@ -250,3 +250,14 @@ def test_reconstruction_decodes_the_teachers_noiseless_terms_and_trains_the_beli
     assert load_student_state(student, no_decoder) is True  # a fresh decoder
     with pytest.raises(ValueError, match="does not fit"):
         load_student_state(student, {k: v for k, v in no_decoder.items() if not k.startswith("mlp.")})
+
+
+def test_train_set_overrides_student_values_and_names_a_bad_one():
+    from anymal_prior_sim.params import ConfigError
+
+    cfg = S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["student.reconstruction_weight=0.5"])
+    assert cfg["student"]["reconstruction_weight"] == 0.5
+    with pytest.raises(ConfigError, match="reconstruction_weight.*expected float in"):
+        S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["student.reconstruction_weight=-1"])
+    with pytest.raises(ConfigError, match="expected student.KEY=VALUE"):
+        S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["env.terrain=flat"])

@@ -16,15 +16,15 @@ def load(path: str | pathlib.Path, schema: Mapping[str, Spec], overrides: Mappin
     return validate(values, schema, where=str(path))
 
 
-def set_override(raw: dict, item: str, expected: str) -> None:
-    """Apply one ``--set SECTION.KEY=VALUE`` (env. or ppo.) to a raw config, the value read as YAML;
-    anything else is refused with ``expected`` (what the command accepts)."""
+def set_override(raw: dict, item: str, expected: str, sections: tuple[str, ...] = ("env", "ppo")) -> None:
+    """Apply one ``--set SECTION.KEY=VALUE`` (a section of ``sections``) to a raw config, the value
+    read as YAML; anything else is refused with ``expected`` (what the command accepts)."""
     import yaml
 
     from anymal_prior_sim.params import ConfigError
 
     key, sep, value = item.partition("=")
     section, _, name = key.partition(".")
-    if not sep or section not in ("env", "ppo") or not name:
+    if not sep or section not in sections or not name:
         raise ConfigError(f"--set {item!r}: expected {expected}")
     raw[section][name] = yaml.safe_load(value)

@@ -46,8 +46,9 @@ PROPRIO_SCHEMA = {t.name: Spec(float, 0.0, 10.0) for t in PROPRIO}
 EXTERO_SCHEMA = {f.name: Spec(float, 0.0, 10.0) for f in dataclasses.fields(ExteroNoiseConfig)}
 
 
-def load_config(path: str | pathlib.Path, num_envs: int | None = None) -> dict:
-    """The student config with the teacher's config it names (its env, with env_overrides)."""
+def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides: list[str] = ()) -> dict:
+    """The student config with the teacher's config it names (its env, with env_overrides);
+    ``overrides``: ``student.KEY=VALUE`` items (``train --set``)."""
     from .highlevel import load_config as load_teacher_config
 
     path = pathlib.Path(path)
@@ -57,6 +58,8 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None) -> dict:
     tpath = pathlib.Path(raw["teacher_config"])
     teacher = load_teacher_config(tpath if tpath.is_absolute() else REPO / tpath, num_envs,
                                   [f"env.{k}={json.dumps(v)}" for k, v in (raw["env_overrides"] or {}).items()])
+    for item in overrides:
+        cfgmod.set_override(raw, item, "student.KEY=VALUE", sections=("student",))
     noise = raw["noise"]
     if not isinstance(noise, dict) or set(noise) != {"proprio", "extero", "cone_period_steps"}:
         raise ConfigError(f"{path}: noise: expected the keys proprio, extero, cone_period_steps")
@@ -142,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--threads", type=int, default=1)
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--set", nargs="*", default=[], metavar="student.KEY=VALUE", help="override student. values")
     t.add_argument("--resume", default=None, help="a distillation checkpoint whose student (and optimizer) to continue; the teacher is --teacher")
     x = sub.add_parser("export", help="a distillation checkpoint's student -> ONNX + manifest")
     x.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "student.yaml"))
@@ -170,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
-    cfg = load_config(args.config, args.num_envs)
+    cfg = load_config(args.config, args.num_envs, args.set)
     cfg["teacher"]["env"]["nthread"] = args.threads
     env = make_env(cfg, args.seed)
     out = pathlib.Path(args.out)
