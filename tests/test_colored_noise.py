@@ -77,3 +77,19 @@ def test_the_config_key_selects_the_distribution_and_refuses_bad_values():
     assert d["class_name"].endswith(":ColoredGaussianDistribution") and d["correlation"] == 0.9
     with pytest.raises(ConfigError, match="noise_correlation"):
         load_config("training/configs/highlevel_run.yaml", 4, ["ppo.noise_correlation=1.5"])
+
+
+def test_correlated_from_leaves_the_entries_before_it_white():
+    torch.manual_seed(2)
+    dist = ColoredGaussianDistribution(4, init_std=0.5, correlation=0.9, correlated_from=2)
+    mean = torch.zeros(2048, 4)
+    x = _rollout(dist, mean, 120)[20:]
+    assert abs(_lag1(x[..., :2])) < 0.02 and abs(_lag1(x[..., 2:]) - 0.9) < 0.02
+    assert torch.allclose(x.std((0, 1)), torch.full((4,), 0.5), rtol=0.03)  # the marginal either way
+    with pytest.raises(ValueError, match="correlated_from"):
+        ColoredGaussianDistribution(4, correlation=0.9, correlated_from=4)
+    from anymal_prior_training.highlevel import load_config
+    from anymal_prior_training.lowlevel import runner_config
+
+    cfg = load_config("training/configs/highlevel_run.yaml", 4, ["ppo.noise_correlation=0.9", "ppo.noise_correlated_from=16"])
+    assert runner_config(cfg, "highlevel")["actor"]["distribution_cfg"]["correlated_from"] == 16

@@ -58,7 +58,7 @@ ENV_SCHEMA = {
 # The high-level's PPO settings: the low-level's, the residual entries' action noise, and the
 # actor's and critic's input encoders (models/encoded_mlp.py; {}: the plain MLP).
 HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0), "noise_correlation": Spec(float, 0.0, 0.999),
-                        "encoders": ENCODERS_SPEC}
+                        "noise_correlated_from": Spec(int, 0, 27), "encoders": ENCODERS_SPEC}
 
 
 def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides: list[str] = (),

@@ -108,7 +108,8 @@ def distribution_config(p: dict) -> dict:
     (``models/colored_noise.py``)."""
     if p.get("noise_correlation", 0.0) > 0.0:
         from .models.colored_noise import DISTRIBUTION_CLASS
-        return {"class_name": DISTRIBUTION_CLASS, "init_std": p["init_noise_std"], "correlation": p["noise_correlation"]}
+        return {"class_name": DISTRIBUTION_CLASS, "init_std": p["init_noise_std"], "correlation": p["noise_correlation"],
+                "correlated_from": p.get("noise_correlated_from", 0)}
     return {"class_name": "GaussianDistribution", "init_std": p["init_noise_std"]}
 
 

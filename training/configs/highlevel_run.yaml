@@ -78,6 +78,7 @@ ppo:
   init_noise_std: 0.3          # not in the paper: per-step noise on latents in dataset std (0.05-cycle phase units) and residuals
   residual_noise_std: 1.0     # the residual entries' noise std, set at a run's start, fresh or resumed (0: keep init_noise_std or the resumed one); 1.0: 0.1 rad a joint
   noise_correlation: 0.0       # AR(1) coefficient per control step of the action noise (models/colored_noise.py); 0: white, rsl-rl's; 0.9 at 50 Hz: 0.19 s
+  noise_correlated_from: 0     # the first action entry the correlation applies to: 0 all, 16 the residuals only (latents white)
   encoders: {}                # small MLPs on input slices before the actor and critic (models/encoded_mlp.py): {} one MLP
                               # on all inputs; e.g. {foot_scan: {hidden_dims: [32, 16], parts: 4}, sparse_lidar: [64, 32],
                               # privileged: [16, 8]} (the paper's encoders, sizes ours; docs/training.md: what they cost)

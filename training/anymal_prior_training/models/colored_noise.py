@@ -14,6 +14,8 @@ PPO's ratio is the one rsl-rl computes. The state advances only on the rollout's
 with autograd off, in ``torch.inference_mode``); the update's own samples (autograd on; rsl-rl
 discards them) are white and leave the state alone. A new batch size starts a fresh state. The
 state dict is the parent's (``std_param`` / ``log_std_param``), so checkpoints load either way.
+``correlated_from``: the first action entry the correlation applies to; those before it stay white
+(16: the high-level's residuals correlated, its latent entries white).
 """
 
 from __future__ import annotations
@@ -32,11 +34,15 @@ def correlation_time(correlation: float, dt: float) -> float:
 
 
 class ColoredGaussianDistribution(GaussianDistribution):
-    def __init__(self, output_dim: int, init_std: float = 1.0, correlation: float = 0.0, **kwargs) -> None:
+    def __init__(self, output_dim: int, init_std: float = 1.0, correlation: float = 0.0, correlated_from: int = 0,
+                 **kwargs) -> None:
         if not 0.0 <= correlation < 1.0:
             raise ValueError(f"correlation: expected a float in [0, 1), got {correlation!r}")
+        if not 0 <= correlated_from < output_dim:
+            raise ValueError(f"correlated_from: expected an action entry in 0..{output_dim - 1}, got {correlated_from!r}")
         super().__init__(output_dim, init_std, **kwargs)
         self.correlation = float(correlation)
+        self.correlated = torch.arange(output_dim) >= correlated_from  # [A] entries whose noise is AR(1)
         self._noise: torch.Tensor | None = None
 
     def sample(self) -> torch.Tensor:
@@ -48,5 +54,5 @@ class ColoredGaussianDistribution(GaussianDistribution):
             self._noise = white
         else:
             c = self.correlation
-            self._noise = c * self._noise + math.sqrt(1.0 - c * c) * white
+            self._noise = torch.where(self.correlated, c * self._noise + math.sqrt(1.0 - c * c) * white, white)
         return dist.mean + dist.stddev * self._noise
