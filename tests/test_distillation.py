@@ -153,6 +153,7 @@ def test_distillation_runs_and_the_export_is_the_trained_student(prior, tmp_path
 
     row = evaluate(ck_path, cfgmod.CONFIG_DIR / "student.yaml", "flat", 2, 4.5, 0.5, 0.5, student=True)
     assert row["trials"] == 2 and row["falls"] == 0 and 4.0 < row["final_distance_m"]["mean"] < 5.0  # 0.5 s: still far
+    assert row["falls_after_contact"] == {"front_shank": 0, "hind_shank": 0, "thigh": 0, "none": 0}
 
 
 def test_the_students_cone_is_held_from_one_lidar_scan_to_the_next(prior):

@@ -28,6 +28,7 @@ import sys
 
 import numpy as np
 import torch
+from anymal_prior_sim import robot as R
 
 from . import config as cfgmod
 from .highlevel import load_config, make_env
@@ -101,11 +102,24 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
     energy, path = np.zeros(trials), np.zeros(trials)
     mass = float(env.backend.model.body_mass.sum())
     steps = int(round(seconds / env.dt))
+    # leg contacts over the last second, to tell what came before a fall: (front shank, hind shank, thigh)
+    window = int(round(1.0 / env.dt))
+    recent = np.zeros((window, trials, 3), dtype=bool)
+    before_fall = {"front_shank": 0, "hind_shank": 0, "thigh": 0, "none": 0}
+    front = np.array([leg.endswith("F") for leg in R.LEG_NAMES])
     with torch.no_grad():
         for t in range(steps - 1):
             xy = env.state["qpos"][:, :2].copy()
+            sh, th = env.state["shank_contact"], env.state["thigh_contact"]
+            recent[t % window] = np.stack([sh[:, front].any(1), sh[:, ~front].any(1), th.any(1)], -1)
             obs, _, done, extras = env.step(act(obs))
-            fallen |= done.numpy() & ~extras["time_outs"].numpy()
+            fell_now = done.numpy() & ~extras["time_outs"].numpy() & ~fallen
+            for i in np.flatnonzero(fell_now):  # the state is the reset robot's now: the window ends a step before
+                seen = recent[:, i].any(0)
+                for key, hit in zip(("front_shank", "hind_shank", "thigh"), seen):
+                    before_fall[key] += int(hit)
+                before_fall["none"] += int(not seen.any())
+            fallen |= fell_now
             s = env.state
             alive = ~fallen
             energy[alive] += np.abs(s["torque"] * s["joint_vel"]).sum(-1)[alive] * env.dt
@@ -120,7 +134,9 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
     return {"terrain": terrain, "difficulty": difficulty, "trials": trials, "success": int(reached.sum()),
             "falls": int(fallen.sum()),
             "final_distance_m": {"mean": mean(final[~fallen]), "min": float(final.min())},
-            "time_to_goal_s": mean(first_reach[reached]), "cost_of_transport": mean(cot[~fallen & (path > 0.5)])}
+            "time_to_goal_s": mean(first_reach[reached]), "cost_of_transport": mean(cot[~fallen & (path > 0.5)]),
+            # falls with that leg contact in the second before them (a fall may count under several; "none": no leg contact)
+            "falls_after_contact": before_fall}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -150,12 +166,13 @@ def main(argv: list[str] | None = None) -> int:
                      tile_size=args.tile_size) for d in args.difficulty for t in args.terrains]
     (out / "metrics.json").write_text(json.dumps({"checkpoint": args.checkpoint, "protocol": vars(args), "terrains": rows}, indent=1))
     print(f"{'terrain':16s} {'difficulty':>10s} {'success':>9s} {'falls':>6s} {'time to goal [s]':>17s} {'CoT':>6s} "
-          f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}")
+          f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}  falls after contact (front shank/hind shank/thigh/none)")
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for r in rows:
         print(f"{r['terrain']:16s} {r['difficulty']:10.2f} {r['success']:4d}/{r['trials']:<4d} {r['falls']:6d} "
               f"{fmt(r['time_to_goal_s'], '.1f'):>17s} {fmt(r['cost_of_transport'], '.2f'):>6s} "
-              f"{fmt(r['final_distance_m']['mean'], '.2f'):>19s} {PAPER[r['terrain']] if r['terrain'] in PAPER else '-':>17}/100")
+              f"{fmt(r['final_distance_m']['mean'], '.2f'):>19s} {PAPER[r['terrain']] if r['terrain'] in PAPER else '-':>17}/100  "
+              + "/".join(str(r["falls_after_contact"][k]) for k in ("front_shank", "hind_shank", "thigh", "none")))
     return 0
 
 

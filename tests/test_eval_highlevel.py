@@ -1,0 +1,18 @@
+"""The teacher evaluation's account of falls: each fall counted under every leg contact of the
+second before it (front shank, hind shank, thigh), or under "none"."""
+
+import pathlib
+
+from anymal_prior_training import eval_highlevel as E
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_falls_after_contact_accounts_for_every_fall():
+    r = E.evaluate(ROOT / "training" / "artifacts" / "teacher" / "checkpoint.pt", ROOT / "training" / "configs" / "highlevel_run.yaml",
+                   "stairs_up", 4, 5.0, 3.0, 0.5, difficulty=0.35)
+    c = r["falls_after_contact"]
+    assert set(c) == {"front_shank", "hind_shank", "thigh", "none"}
+    touched = [c["front_shank"], c["hind_shank"], c["thigh"]]
+    # a fall with no contact counts once, under "none"; one with contacts once per kind
+    assert c["none"] + max(touched) <= r["falls"] <= c["none"] + sum(touched), (r["falls"], c)
