@@ -184,12 +184,12 @@ def main(argv: list[str] | None = None) -> int:
     # rsl-rl's load unpickles: each file is first checked to load as weights only
     load_checkpoint(args.teacher, ("actor_state_dict",))
     if args.resume:  # the student (and its optimizer) goes on; the teacher is --teacher's, a newer one or the same
-        from .distillation import load_student_state
+        from .distillation import DECODER_PREFIX, load_student_state
 
         ck = load_checkpoint(args.resume, ("student_state_dict", "teacher_state_dict"))
         slim = "optimizer_state_dict" not in ck  # a shipped weights-only checkpoint: a fresh optimizer
         load_student_state(runner.alg.student, ck["student_state_dict"])
-        had_decoder = any(k.startswith("decoder.") for k in ck["student_state_dict"])
+        had_decoder = any(k.startswith(DECODER_PREFIX) for k in ck["student_state_dict"])
         if not slim and had_decoder == (runner.alg.student.decoder is not None):  # the same parameters: it goes on
             runner.alg.optimizer.load_state_dict(ck["optimizer_state_dict"])
         runner.current_learning_iteration = int(ck["iter"])

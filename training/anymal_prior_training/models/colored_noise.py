@@ -42,7 +42,8 @@ class ColoredGaussianDistribution(GaussianDistribution):
             raise ValueError(f"correlated_from: expected an action entry in 0..{output_dim - 1}, got {correlated_from!r}")
         super().__init__(output_dim, init_std, **kwargs)
         self.correlation = float(correlation)
-        self.correlated = torch.arange(output_dim) >= correlated_from  # [A] entries whose noise is AR(1)
+        # [A] entries whose noise is AR(1); a buffer, so it moves with the module to the actor's device
+        self.register_buffer("correlated", torch.arange(output_dim) >= correlated_from, persistent=False)
         self._noise: torch.Tensor | None = None
 
     def sample(self) -> torch.Tensor:
