@@ -43,6 +43,7 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 
+from anymal_prior_sim import node_utils  # noqa: E402
 from anymal_prior_sim import robot as R  # noqa: E402
 
 PERIOD = R.Timing().control_dt
@@ -243,11 +244,12 @@ class Stack:
                 raise RuntimeError(f"timed out after {timeout:g} s waiting for {what}")
             self.rclpy.spin_once(self.node, timeout_sec=0.02)
 
-    def call(self, client, request, what: str):
-        self.spin_until(client.service_is_ready, self.args.discovery_timeout, f"service {what}")
-        fut = client.call_async(request)
-        self.spin_until(fut.done, 60.0, f"the answer of {what}")
-        res = fut.result()
+    def call(self, client, request, what: str, resend_s: float = 3.0):
+        def spin() -> None:
+            self.check()
+            self.rclpy.spin_once(self.node, timeout_sec=0.02)
+        res, _ = node_utils.call_resending(client, request, spin, self.args.discovery_timeout + 60.0,
+                                            resend_s, what)
         if not res.success:
             raise RuntimeError(f"{what} refused: {res.message}")
         return res
@@ -255,7 +257,7 @@ class Stack:
     def set_terrain(self, name: str, ts: TrialSet) -> str:
         req = self.SetTerrain.Request(name=name, difficulty=float(self.args.difficulty), seed=int(self.args.terrain_seed),
                                       tile_size=ts.tile_size, obstacle_count=list(ts.obstacle_count))
-        return self.call(self.terrain_client, req, "/sim/set_terrain").message
+        return self.call(self.terrain_client, req, "/sim/set_terrain", resend_s=10.0).message  # (a rebuild takes seconds)
 
     def run_trial(self, trial: Trial, ts: TrialSet, log_name: str) -> dict:
         a = self.args

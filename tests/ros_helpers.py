@@ -114,22 +114,14 @@ class Probe:
 
     def call(self, srv_type: type, name: str, request: Any, timeout: float = 10.0, resend_s: float = 3.0) -> Any:
         """The service's response, the request sent again every ``resend_s`` until one comes (for
-        the idempotent services of our nodes). A client that has just found the service can lose
-        the response: the server's response writer may not have matched the client's response
-        reader yet when it answers, and rmw_fastrtps then drops it (ros2/ros2#1253; seen once in CI
-        on a loaded machine as a 30 s timeout)."""
+        the idempotent services of our nodes; node_utils.call_resending says why)."""
         client = self.node.create_client(srv_type, name)
-        self.spin_until(client.service_is_ready, timeout, f"service {name}")
-        deadline, futures = time.monotonic() + timeout, []
-        while time.monotonic() < deadline:
-            futures.append(client.call_async(request))
-            resend = min(deadline, time.monotonic() + resend_s)
-            while time.monotonic() < resend:
-                done = next((f for f in futures if f.done()), None)
-                if done is not None:
-                    return done.result()
-                self.executor.spin_once(timeout_sec=0.02)
-        raise AssertionError(f"timed out after {timeout} s waiting for response of {name} ({len(futures)} requests sent)")
+        try:
+            response, _ = node_utils.call_resending(client, request, lambda: self.executor.spin_once(timeout_sec=0.02),
+                                                    timeout, resend_s, f"service {name}")
+        except node_utils.ServiceTimeout as e:
+            raise AssertionError(str(e)) from None
+        return response
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -58,6 +58,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from anymal_prior_policy.policy_node import FOOT_SCAN, SENSOR_INPUTS
+from anymal_prior_sim import node_utils
 from anymal_prior_sim import robot as R
 from anymal_prior_sim import terrain as T
 from anymal_prior_sim.commands import stop_target
@@ -386,11 +387,9 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
             t_end = w.now
         elif fault.kind == "reset":
             cli = node.create_client(ResetRobot, "/sim/reset")
-            wait_for(cli.service_is_ready, 10.0, "/sim/reset")
-            fut = cli.call_async(ResetRobot.Request(use_spawn=True))
-            wait_for(fut.done, 10.0, "the reset's answer")
-            if not fut.result().success:
-                raise RuntimeError(f"/sim/reset failed: {fut.result().message}")
+            res, _ = node_utils.call_resending(cli, ResetRobot.Request(use_spawn=True), spin, 20.0, what="/sim/reset")
+            if not res.success:
+                raise RuntimeError(f"/sim/reset failed: {res.message}")
             t_end = w.now
         # walk on: until reached, fallen (+1 s), or the timeout
         t_fell = None

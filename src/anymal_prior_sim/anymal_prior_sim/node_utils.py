@@ -1,4 +1,5 @@
-"""Shared by our nodes: parameters declared from the package YAML and validated, throttled logging."""
+"""Shared by our nodes and their monitors: parameters declared from the package YAML and validated,
+throttled logging, input silence, service calls that survive a lost response."""
 
 from __future__ import annotations
 
@@ -93,6 +94,37 @@ class InputSilence:
                 lines.append(f"no {topic} for over {self.after_s:g} s ({since}) while {n} publisher(s) offer it: "
                              f"a transport that delivers nothing (docs/faults.md), or a publisher that stopped")
         return lines
+
+
+class ServiceTimeout(RuntimeError):
+    """No response to any of the requests sent within the timeout."""
+
+
+def call_resending(client: Any, request: Any, spin: Callable[[], None], timeout: float = 10.0,
+                   resend_s: float = 3.0, what: str = "the service") -> tuple[Any, int]:
+    """The response of an idempotent service, and how many requests it took.
+
+    A client that has just found a service can lose the response: the server's response writer may
+    not have matched the client's response reader yet when it answers, and rmw_fastrtps then drops it
+    (ros2/ros2#1253; seen in CI on a loaded machine as a 30 s timeout). So the request goes again every
+    ``resend_s`` until a response to any of them comes. ``spin`` processes callbacks for a moment
+    (an executor's ``spin_once``, with whatever checks the caller makes between spins)."""
+    deadline = time.monotonic() + timeout
+    while not client.service_is_ready():
+        if time.monotonic() > deadline:
+            raise ServiceTimeout(f"timed out after {timeout:g} s waiting for {what} to be offered")
+        spin()
+    futures: list[Any] = []
+    while time.monotonic() < deadline:
+        futures.append(client.call_async(request))
+        resend = min(deadline, time.monotonic() + resend_s)
+        while time.monotonic() < resend:
+            done = next((f for f in futures if f.done()), None)
+            if done is not None:
+                return done.result(), len(futures)
+            spin()
+    raise ServiceTimeout(f"timed out after {timeout:g} s waiting for the response of {what} "
+                         f"({len(futures)} requests sent)")
 
 
 def ros2_run_path(package: str, executable: str) -> str:
