@@ -3,7 +3,8 @@ explains the returns. rsl-rl's adaptive schedule sits at its 1e-5 floor in our r
 
 For each mini-batch of one real update (a rollout of the training environment from a checkpoint)
 it prints the KL of the policy so far against the rollout's: mean, median, 99th percentile, the
-share of the top 1 % of samples, and how much of it is the latent entries' mean shift. Then the
+share of the top 1 % of samples, how much of it is the latent entries' mean shift, and how much
+of that shift is one shift shared by every sample (the batch's mean shift). Then the
 critic's explained variance of the rollout's returns.
 
 Run: source scripts/env.sh && python tests/benchmarks/ppo_update_kl.py --checkpoint runs/highlevel/RUN/model_N.pt
@@ -45,8 +46,11 @@ def main() -> int:
 
     def recording_kl(old, new):
         kl = kl_of(old, new)
-        mean_shift = ((old[0] - new[0]) ** 2 / (2 * new[1] ** 2))[:, :LATENT_SIZE].sum(-1)
-        kls.append((kl.detach().flatten().clone(), mean_shift.detach().clone()))
+        d = (new[0] - old[0])[:, :LATENT_SIZE]
+        var2 = 2 * new[1][:, :LATENT_SIZE] ** 2
+        mean_shift = (d ** 2 / var2).sum(-1)                      # each sample's own latent mean shift
+        shared = (d.mean(0, keepdim=True) ** 2 / var2).sum(-1)    # the part every sample shares (the batch's mean shift)
+        kls.append((kl.detach().flatten().clone(), mean_shift.detach().clone(), shared.detach().clone()))
         return kl
 
     alg.actor.get_kl_divergence = recording_kl
@@ -65,11 +69,11 @@ def main() -> int:
     print(f"{args.checkpoint}: {p['num_learning_epochs']} epochs x {p['num_mini_batches']} mini-batches of "
           f"{env.num_envs * p['num_steps_per_env'] // p['num_mini_batches']} samples, learning rate {alg.learning_rate:g} "
           f"(desired KL {p['desired_kl']}: the schedule lowers it above {2 * p['desired_kl']:g})")
-    for i, (kl, shift) in enumerate(kls):
+    for i, (kl, shift, shared) in enumerate(kls):
         top = torch.sort(kl, descending=True).values[: max(1, kl.numel() // 100)]
         print(f"mini-batch {i:2d}: KL mean {float(kl.mean()):.4f}  median {float(kl.median()):.4f}  "
               f"p99 {float(torch.quantile(kl, 0.99)):.4f}  top 1 % share {float(top.sum() / kl.sum().clamp_min(1e-12)):.2f}  "
-              f"latent mean shift {float(shift.mean()):.4f}")
+              f"latent mean shift {float(shift.mean()):.4f} (shared by all samples {float(shared.mean()):.4f})")
     print(f"critic: explained variance of the rollout's returns {explained[0]:.3f}")
     return 0
 
