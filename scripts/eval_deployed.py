@@ -236,20 +236,21 @@ class Stack:
             if p is not None and p.poll() is not None:
                 raise RuntimeError(f"{name} exited ({p.returncode}): see {self.logs}")
 
+    def spin(self) -> None:
+        """Callbacks for a moment, once every process is known to be alive."""
+        self.check()
+        self.rclpy.spin_once(self.node, timeout_sec=0.02)
+
     def spin_until(self, predicate, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
         while not predicate():
-            self.check()
             if time.monotonic() > deadline:
+                self.check()
                 raise RuntimeError(f"timed out after {timeout:g} s waiting for {what}")
-            self.rclpy.spin_once(self.node, timeout_sec=0.02)
+            self.spin()
 
     def call(self, client, request, what: str, resend_s: float = 3.0):
-        def spin() -> None:
-            self.check()
-            self.rclpy.spin_once(self.node, timeout_sec=0.02)
-        res, _ = node_utils.call_resending(client, request, spin, self.args.discovery_timeout + 60.0,
-                                            resend_s, what)
+        res = node_utils.call_resending(client, request, self.spin, self.args.discovery_timeout + 60.0, resend_s, what)
         if not res.success:
             raise RuntimeError(f"{what} refused: {res.message}")
         return res

@@ -117,11 +117,10 @@ class Probe:
         the idempotent services of our nodes; node_utils.call_resending says why)."""
         client = self.node.create_client(srv_type, name)
         try:
-            response, _ = node_utils.call_resending(client, request, lambda: self.executor.spin_once(timeout_sec=0.02),
-                                                    timeout, resend_s, f"service {name}")
+            return node_utils.call_resending(client, request, lambda: self.executor.spin_once(timeout_sec=0.02),
+                                             timeout, resend_s, f"service {name}")
         except node_utils.ServiceTimeout as e:
             raise AssertionError(str(e)) from None
-        return response
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -38,9 +38,9 @@ class _Client:
 @pytest.mark.parametrize("lost", [0, 1, 3])
 def test_each_lost_response_costs_one_resend(lost: int) -> None:
     client = _Client(lost=lost, ready_after=2)
-    response, sent = call_resending(client, object(), client.spin, timeout=5.0, resend_s=0.01)
+    response = call_resending(client, object(), client.spin, timeout=5.0, resend_s=0.01)
     assert response == "response"
-    assert sent == lost + 1 == client.sent
+    assert client.sent == lost + 1
 
 
 def test_no_response_at_all_is_a_timeout_that_counts_the_requests() -> None:

@@ -387,7 +387,7 @@ def run_trial(fault: Fault, trial: int, out: pathlib.Path, opt: Options, domain:
             t_end = w.now
         elif fault.kind == "reset":
             cli = node.create_client(ResetRobot, "/sim/reset")
-            res, _ = node_utils.call_resending(cli, ResetRobot.Request(use_spawn=True), spin, 20.0, what="/sim/reset")
+            res = node_utils.call_resending(cli, ResetRobot.Request(use_spawn=True), spin, 20.0, what="/sim/reset")
             if not res.success:
                 raise RuntimeError(f"/sim/reset failed: {res.message}")
             t_end = w.now

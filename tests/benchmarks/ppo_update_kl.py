@@ -41,7 +41,7 @@ def main() -> int:
     H.restore_curriculum(env, args.checkpoint)
     H.set_residual_noise(runner, cfg["ppo"]["residual_noise_std"])
     alg = runner.alg
-    kls: list[tuple[torch.Tensor, torch.Tensor]] = []
+    kls: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []  # (KL, latent mean shift, its shared part) per sample
     kl_of = alg.actor.get_kl_divergence
 
     def recording_kl(old, new):

@@ -101,8 +101,8 @@ class ServiceTimeout(RuntimeError):
 
 
 def call_resending(client: Any, request: Any, spin: Callable[[], None], timeout: float = 10.0,
-                   resend_s: float = 3.0, what: str = "the service") -> tuple[Any, int]:
-    """The response of an idempotent service, and how many requests it took.
+                   resend_s: float = 3.0, what: str = "the service") -> Any:
+    """The response of an idempotent service.
 
     A client that has just found a service can lose the response: the server's response writer may
     not have matched the client's response reader yet when it answers, and rmw_fastrtps then drops it
@@ -121,7 +121,7 @@ def call_resending(client: Any, request: Any, spin: Callable[[], None], timeout:
         while time.monotonic() < resend:
             done = next((f for f in futures if f.done()), None)
             if done is not None:
-                return done.result(), len(futures)
+                return done.result()
             spin()
     raise ServiceTimeout(f"timed out after {timeout:g} s waiting for the response of {what} "
                          f"({len(futures)} requests sent)")
