@@ -264,12 +264,17 @@ def test_reconstruction_decodes_the_teachers_noiseless_terms_and_trains_the_beli
         load_student_state(student, {k: v for k, v in no_decoder.items() if not k.startswith("mlp.")})
 
 
-def test_train_set_overrides_student_values_and_names_a_bad_one():
+def test_train_set_overrides_student_and_teacher_env_values_and_names_a_bad_one():
     from anymal_prior_sim.params import ConfigError
 
-    cfg = S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["student.reconstruction_weight=0.5"])
+    cfg = S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2,
+                        ["student.reconstruction_weight=0.5", "env.swing_fold=0.3"])
     assert cfg["student"]["reconstruction_weight"] == 0.5
+    assert cfg["teacher"]["env"]["swing_fold"] == 0.3  # a fold teacher's own --set, on top of env_overrides
+    assert cfg["teacher"]["env"]["push_interval_s"] == 15.0  # env_overrides still hold
+    with pytest.raises(ConfigError, match="swing_fold.*expected float in"):
+        S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["env.swing_fold=2"])
     with pytest.raises(ConfigError, match="reconstruction_weight.*expected float in"):
         S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["student.reconstruction_weight=-1"])
     with pytest.raises(ConfigError, match="expected student.KEY=VALUE"):
-        S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["env.terrain=flat"])
+        S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["ppo.gamma=0.9"])

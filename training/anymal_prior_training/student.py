@@ -48,7 +48,8 @@ EXTERO_SCHEMA = {f.name: Spec(float, 0.0, 10.0) for f in dataclasses.fields(Exte
 
 def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides: list[str] = ()) -> dict:
     """The student config with the teacher's config it names (its env, with env_overrides);
-    ``overrides``: ``student.KEY=VALUE`` items (``train --set``)."""
+    ``overrides``: ``student.KEY=VALUE`` items, or ``env.KEY=VALUE`` on top of env_overrides (``train --set``:
+    a teacher trained with ``--set env.swing_fold=0.3`` is distilled with the same item)."""
     from .highlevel import load_config as load_teacher_config
 
     path = pathlib.Path(path)
@@ -56,9 +57,11 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
     if set(raw) != {"teacher_config", "env_overrides", "student", "noise"}:
         raise ConfigError(f"{path}: expected exactly the keys teacher_config, env_overrides, student, noise")
     tpath = pathlib.Path(raw["teacher_config"])
+    env_items = [item for item in overrides if item.startswith("env.")]
     teacher = load_teacher_config(tpath if tpath.is_absolute() else REPO / tpath, num_envs,
-                                  [f"env.{k}={json.dumps(v)}" for k, v in (raw["env_overrides"] or {}).items()])
-    for item in overrides:
+                                  [f"env.{k}={json.dumps(v)}" for k, v in (raw["env_overrides"] or {}).items()]
+                                  + env_items)
+    for item in (item for item in overrides if not item.startswith("env.")):
         cfgmod.set_override(raw, item, "student.KEY=VALUE", sections=("student",))
     noise = raw["noise"]
     if not isinstance(noise, dict) or set(noise) != {"proprio", "extero", "cone_period_steps"}:
@@ -145,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--num-envs", type=int, default=None)
     t.add_argument("--threads", type=int, default=1)
     t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--set", nargs="*", default=[], metavar="student.KEY=VALUE", help="override student. values")
+    t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override student. values, or the teacher's env. values (its run's own --set, e.g. env.swing_fold)")
     t.add_argument("--resume", default=None, help="a distillation checkpoint whose student (and optimizer) to continue; the teacher is --teacher")
     x = sub.add_parser("export", help="a distillation checkpoint's student -> ONNX + manifest")
     x.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "student.yaml"))
