@@ -206,7 +206,8 @@ def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path):
     assert any(not torch.equal(old["teacher_state_dict"][k], v) for k, v in new_teacher.items())  # they differ
     out = tmp_path / "run"
     assert S.main(["train", "--teacher", str(teacher), "--resume", str(resume), "--out", str(out),
-                   "--num-envs", "2", "--iterations", "1"]) == 0
+                   "--num-envs", "2", "--iterations", "1",
+                   "--set", "env.swing_fold=0.0"]) == 0  # that teacher trained without the fold
     saved = sorted(out.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))[-1]
     ck = load_checkpoint(saved)
     assert int(saved.stem.split("_")[1]) >= old["iter"]  # the student's iterations go on from the resumed ones
@@ -268,9 +269,9 @@ def test_train_set_overrides_student_and_teacher_env_values_and_names_a_bad_one(
     from anymal_prior_sim.params import ConfigError
 
     cfg = S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2,
-                        ["student.reconstruction_weight=0.5", "env.swing_fold=0.3"])
+                        ["student.reconstruction_weight=0.5", "env.swing_fold=0.15"])
     assert cfg["student"]["reconstruction_weight"] == 0.5
-    assert cfg["teacher"]["env"]["swing_fold"] == 0.3  # a fold teacher's own --set, on top of env_overrides
+    assert cfg["teacher"]["env"]["swing_fold"] == 0.15  # a teacher run's own --set, on top of env_overrides
     assert cfg["teacher"]["env"]["push_interval_s"] == 15.0  # env_overrides still hold
     with pytest.raises(ConfigError, match="swing_fold.*expected float in"):
         S.load_config(cfgmod.CONFIG_DIR / "student.yaml", 2, ["env.swing_fold=2"])

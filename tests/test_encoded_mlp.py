@@ -260,7 +260,7 @@ def test_highlevel_export_of_a_teacher_with_encoders(tmp_path):
 
     from anymal_prior_training.envs.frozen_prior import FrozenPrior
     from anymal_prior_training.envs.highlevel_env import HighLevelEnv
-    from anymal_prior_training.highlevel import REPO, export
+    from anymal_prior_training.highlevel import REPO, export, keep_run_state
 
     cfg = _cfg()
     cfg["env"].update({"num_envs": 2, "terrain": "flat", "curriculum": False, "push_interval_s": 0.0,
@@ -269,6 +269,7 @@ def test_highlevel_export_of_a_teacher_with_encoders(tmp_path):
     assert env.layout == teacher_layout()  # the layout the encoders' slices are resolved in
     torch.manual_seed(0)
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    keep_run_state(runner, env)  # saved as training saves it: with the action settings export checks
     runner.save(str(tmp_path / "model_0.pt"))
     m = export(tmp_path / "model_0.pt", tmp_path / "teacher", cfg)
     assert m["training"]["config"]["ppo"]["encoders"] == ENCODERS and m["observation_size"] == SIZE

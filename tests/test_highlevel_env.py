@@ -34,11 +34,15 @@ def _zero_checkpoint(cfg: dict, prior, path) -> None:
 
     from anymal_prior_training.lowlevel import runner_config
 
-    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    from anymal_prior_training.highlevel import keep_run_state
+
+    env = HighLevelEnv(cfg, prior)
+    runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
     with torch.no_grad():
         for name, p in runner.alg.actor.named_parameters():
             if name.startswith("mlp.6"):
                 p.zero_()
+    keep_run_state(runner, env)  # saved as training saves it: with the action settings the tools check
     runner.save(str(path))
 
 
@@ -208,12 +212,13 @@ def test_the_teacher_export_acts_as_its_checkpoint(prior, tmp_path):
     import onnxruntime as ort
     from rsl_rl.runners import OnPolicyRunner
 
-    from anymal_prior_training.highlevel import TEACHER_FORMAT, export
+    from anymal_prior_training.highlevel import TEACHER_FORMAT, export, keep_run_state
     from anymal_prior_training.lowlevel import runner_config
 
     cfg = _cfg()
     env = HighLevelEnv(cfg, prior)
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    keep_run_state(runner, env)  # saved as training saves it: with the action settings export checks
     runner.save(str(tmp_path / "model_0.pt"))
     m = export(tmp_path / "model_0.pt", tmp_path / "teacher", cfg)
     assert m["format"] == TEACHER_FORMAT and m["observation_size"] == env.layout.size
@@ -227,16 +232,21 @@ def test_the_teacher_export_acts_as_its_checkpoint(prior, tmp_path):
 
 
 def test_paper_figures_measure_a_zero_action_policy(prior, tmp_path):
-    """The CoT figure's robots follow the moving goal at the nominal's speed; a zero action adds
-    no residual at any level."""
+    """The CoT figure's robots follow the moving goal at the nominal's speed; without the swing fold
+    a zero action adds no residual at any level, with it the figure counts the fold the robot runs."""
     from anymal_prior_training.paper_figures import cost_of_transport, residuals
 
-    _zero_checkpoint(_cfg(), prior, tmp_path / "zero.pt")
+    plain = ["env.swing_fold=0.0"]
+    _zero_checkpoint(_cfg(swing_fold=0.0), prior, tmp_path / "zero.pt")
     config = cfgmod.CONFIG_DIR / "highlevel_run.yaml"
-    cot = cost_of_transport(tmp_path / "zero.pt", config, False, 1.0, trials=2, seconds=4.0)
+    cot = cost_of_transport(tmp_path / "zero.pt", config, False, 1.0, trials=2, seconds=4.0, overrides=plain)
     assert cot["falls"] == 0 and 0.4 < cot["speed_m_s"] < 0.8 and 0.3 < cot["cost_of_transport"] < 2.0, cot
-    res = residuals(tmp_path / "zero.pt", config, False, "slope_up", 0.0, trials=2, seconds=1.0)
+    res = residuals(tmp_path / "zero.pt", config, False, "slope_up", 0.0, trials=2, seconds=1.0, overrides=plain)
     assert res["mean_abs_rad"] == 0.0 and set(res["std_rad"]) == set(R.JOINT_NAMES)
+    _zero_checkpoint(_cfg(swing_fold=0.3), prior, tmp_path / "fold.pt")
+    folded = residuals(tmp_path / "fold.pt", config, False, "slope_up", 0.0, trials=2, seconds=1.0,
+                       overrides=["env.swing_fold=0.3"])
+    assert folded["mean_abs_rad"] > 0.0  # the fold on the feet in the air
 
 
 def test_residual_noise_std_sets_only_the_residual_entries(prior):

@@ -65,7 +65,7 @@ def test_checkpoints_record_their_action_settings_and_a_mismatch_is_refused(tmp_
     path = tmp_path / "model.pt"
     torch.save({"actor_state_dict": {}, "infos": {"action": H.action_settings(cfg)}}, path)
     H.check_action_settings(path, cfg)  # the same settings: accepted
-    plain = H.load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", 4)
+    plain = H.load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", 4, ["env.swing_fold=0.0"])
     with pytest.raises(ConfigError, match=r"env\.swing_fold=0\.3"):
         H.check_action_settings(path, plain)
     old = tmp_path / "old.pt"  # from before the record: trained without a fold

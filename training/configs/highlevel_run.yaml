@@ -5,6 +5,7 @@
 # -691 per second and joint_acc -7.1 per second against heading_velocity +0.97):
 #  - contact_forces: only force above 350 N, weight -1e-5 (paper -0.005 sum F^2);
 #  - joint_acc: -2.5e-7 (paper -7e-5; legged_gym's ANYmal value).
+# and the swing fold as the residual's nominal (env.swing_fold 0.3, below; the paper's residuals are around 0).
 # Everything else is highlevel.yaml's.
 env:
   num_envs: 128                # the paper: 4096 on a GPU; 16 robots per terrain type here
@@ -24,7 +25,8 @@ env:
   nominal_motion: walk_forward # the walk_forward nominal, and the student's start motion (a part of a motion name of the prior)
   latent_phase_scale: 0.05     # [cycles] per unit of the latent action's phase entries
   residual_scale: 0.2          # [prior action units] per unit of the residual action
-  swing_fold: 0.0              # [rad] nominal residual: knee fold (hip half, opposite) on unloaded legs (envs/swing_fold.py); 0: none
+  swing_fold: 0.3              # [rad] nominal residual: knee fold (hip half, opposite) on unloaded legs (envs/swing_fold.py); 0: none (the paper's
+                               # residuals around 0; the shipped teacher trained with 0.3 from run s26b, and runs before it with 0)
   clip_actions: 100.0
   spawn_jitter: 0.06           # spawn within +-0.06 x a tile's size of its centre: on its flat 2 m platform, where eval_highlevel and legged_gym start a robot (0.25 until run s18b)
   episode_length_s: 20.0
