@@ -213,6 +213,13 @@ def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path):
     assert int(saved.stem.split("_")[1]) >= old["iter"]  # the student's iterations go on from the resumed ones
     for k, v in new_teacher.items():
         torch.testing.assert_close(ck["teacher_state_dict"][k], v)
+    # the export ships beside the ONNX graph the checkpoint without its optimizer
+    assert S.main(["export", "--checkpoint", str(saved), "--out", str(tmp_path / "export")]) == 0
+    slim = load_checkpoint(tmp_path / "export" / "checkpoint.pt")
+    assert "optimizer_state_dict" in ck and not any("optimizer" in k for k in slim)
+    assert (tmp_path / "export" / "student.onnx").exists() and slim["iter"] == ck["iter"]
+    for k, v in ck["student_state_dict"].items():
+        torch.testing.assert_close(slim["student_state_dict"][k], v)
 
 
 def test_reconstruction_decodes_the_teachers_noiseless_terms_and_trains_the_belief(prior, tmp_path):

@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
                    help="override student. values, or the teacher's env. values (its run's own --set, e.g. env.swing_fold)")
     t.add_argument("--resume", default=None, help="a distillation checkpoint whose student (and optimizer) to continue; the teacher is --teacher")
-    x = sub.add_parser("export", help="a distillation checkpoint's student -> ONNX + manifest")
+    x = sub.add_parser("export", help="a distillation checkpoint's student -> ONNX + manifest, and the checkpoint weights only")
     x.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "student.yaml"))
     x.add_argument("--checkpoint", required=True)
     x.add_argument("--out", required=True)
@@ -174,7 +174,13 @@ def main(argv: list[str] | None = None) -> int:
         prior = pathlib.Path(cfg["teacher"]["env"]["prior"])
         m = export(model, prior if prior.is_absolute() else REPO / prior, pathlib.Path(args.out),
                    trained=f"distilled: {args.checkpoint}", start_motion=cfg["teacher"]["env"]["nominal_motion"])
-        print(f"wrote the student ({m['observation_size']} inputs) from {args.checkpoint} to {args.out}")
+        # beside the export, the checkpoint without its optimizer: what ships, to resume or evaluate from
+        from .checkpoints import weights_only
+
+        ck = load_checkpoint(args.checkpoint, ("student_state_dict", "teacher_state_dict"))
+        torch.save(weights_only(ck), pathlib.Path(args.out) / "checkpoint.pt")
+        print(f"wrote the student ({m['observation_size']} inputs) and its weights-only checkpoint.pt from "
+              f"{args.checkpoint} to {args.out}")
         return 0
     torch.manual_seed(args.seed)
     torch.set_num_threads(args.threads)
