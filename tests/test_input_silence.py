@@ -1,6 +1,7 @@
 """Inputs that go quiet while a publisher still offers them are named in the node's log
-(``node_utils.InputSilence``): the case the fault harness met after a SIGKILLed perception node came
-back and received nothing, with the bridge still publishing (docs/faults.md)."""
+(``node_utils.InputSilence``) and subscribed to again (``node_utils.RenewableSubscriptions``): the
+case the fault harness met after a SIGKILLed perception node came back and received nothing, with
+the bridge still publishing (docs/faults.md)."""
 
 import pytest
 from nav_msgs.msg import Odometry
@@ -38,6 +39,19 @@ def test_silent_names_only_quiet_topics_that_have_publishers():
     assert "2 publisher(s)" in lines[0] and "since its last message" in lines[1]
 
 
+def test_restart_counts_a_topics_silence_afresh_without_calling_it_heard():
+    clock = Clock()
+    s = InputSilence(["/a", "/b"], 2.0, clock)
+    clock.t += 2.5
+    assert [t for t, _ in s.overdue({"/a": 1, "/b": 1})] == ["/a", "/b"]
+    s.restart("/a")  # its subscription was made again
+    clock.t += 1.0
+    assert [t for t, _ in s.overdue({"/a": 1, "/b": 1})] == ["/b"]
+    clock.t += 1.0
+    (topic, line), _ = s.overdue({"/a": 1, "/b": 1})
+    assert topic == "/a" and "(never, since it was offered)" in line  # still never heard
+
+
 def test_zero_turns_it_off_and_negative_is_an_error():
     clock = Clock()
     s = InputSilence(["/a"], 0.0, clock)
@@ -47,7 +61,7 @@ def test_zero_turns_it_off_and_negative_is_an_error():
         InputSilence(["/a"], -1.0)
 
 
-def test_perception_node_logs_an_offered_input_that_sends_nothing():
+def test_perception_node_logs_an_offered_input_that_sends_nothing_and_subscribes_to_it_again():
     domain = unique_domain_id()
     proc = Process("anymal_prior_policy", "perception", ["--ros-args", "-p", "input_silence_s:=0.5"], domain)
     probe = Probe(domain)
@@ -71,11 +85,26 @@ def test_perception_node_logs_an_offered_input_that_sends_nothing():
             send_joints(0.1)
             return "no /odom for over 0.5 s" in proc.output()[flowing:]
 
-        probe.spin_until(warned_again, 20.0, "the node's warning about /odom (repeated once a second)")
+        probe.spin_until(warned_again, 20.0, "the node's warning about /odom")
+        probe.spin_until(lambda: warned_again() and "subscribed to it again (2 time(s)" in proc.output(), 20.0,
+                         "a second renewal of /odom (every input_silence_s while it stays silent)")
         late = proc.output()[flowing:]
+
+        def send_both(seconds: float) -> None:  # /odom comes now: the renewed subscription must hear it
+            for _ in range(int(seconds / 0.05)):
+                js_pub.publish(js)
+                odom_pub.publish(Odometry())
+                probe.spin_for(0.05)
+
+        send_both(1.0)  # a warning already on its way may still be logged
+        heard_from = len(proc.output())
+        send_both(2.0)  # four times input_silence_s
+        after = proc.output()[heard_from:]
     finally:
         probe.close()
         out = proc.stop()
     assert "no /odom for over 0.5 s (never, since it was offered) while 1 publisher(s) offer it" in out, out
+    assert "subscribed to it again (1 time(s) so far)" in out, out
     assert "no /joint_states" not in late and "no /elevation_map" not in out, out  # heard / nobody offers it
+    assert "no /odom" not in after, after  # the subscription made again receives
     assert "exit code 0" in out, out

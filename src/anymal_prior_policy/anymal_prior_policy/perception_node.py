@@ -36,7 +36,8 @@ from sensor_msgs.msg import JointState, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.node_utils import ConfigError, InputSilence, ThrottledLog, declare_validated, spin_node
+from anymal_prior_sim.node_utils import (ConfigError, InputSilence, RenewableSubscriptions, ThrottledLog,
+                                         declare_validated, spin_node)
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import CloudSerializer, read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
@@ -104,10 +105,11 @@ class Perception(Node):
         self.silence = InputSilence(inputs, p["input_silence_s"])
         if p["input_silence_s"] > 0:
             self.create_timer(max(0.1, p["input_silence_s"] / 2), self._check_inputs, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_subscription(JointState, "/joint_states", self._on_joints, RELIABLE)
-        self.create_subscription(Odometry, "/odom", self._on_odom, RELIABLE)
-        self.create_subscription(ElevationMap, "/elevation_map", self._on_map, QoSProfile(depth=1))
-        self.create_subscription(PointCloud2, "/lidar/points", self._on_cloud, qos_profile_sensor_data)
+        self.inputs = RenewableSubscriptions(self)
+        self.inputs.create(JointState, "/joint_states", self._on_joints, RELIABLE)
+        self.inputs.create(Odometry, "/odom", self._on_odom, RELIABLE)
+        self.inputs.create(ElevationMap, "/elevation_map", self._on_map, QoSProfile(depth=1))
+        self.inputs.create(PointCloud2, "/lidar/points", self._on_cloud, qos_profile_sensor_data)
         self.pub_scan = self.create_publisher(FootHeightScan, "/perception/foot_scan", RELIABLE)
         self.pub_sparse = self.create_publisher(SparseLidarScan, "/perception/sparse_lidar", RELIABLE)
         self.pub_map = self.create_publisher(ElevationMap, "/perception/elevation_map", QoSProfile(depth=1)) \
@@ -124,8 +126,13 @@ class Perception(Node):
 
     # --- inputs -----------------------------------------------------------------------------
     def _check_inputs(self) -> None:
-        for line in self.silence.silent({t: self.count_publishers(t) for t in self.silence.topics}):
-            self.warn("warning", line)
+        """An input silent for ``input_silence_s`` while offered is named, and its subscription made
+        again (``RenewableSubscriptions``); its silence then counts afresh, so a quiet publisher costs
+        one new subscription every ``input_silence_s``."""
+        for topic, line in self.silence.overdue({t: self.count_publishers(t) for t in self.silence.topics}):
+            self.inputs.renew(topic)
+            self.silence.restart(topic)
+            self.warn("warning", f"{line}; subscribed to it again ({self.inputs.renewed[topic]} time(s) so far)")
 
     def _on_odom(self, msg: Odometry) -> None:
         self.silence.heard("/odom")

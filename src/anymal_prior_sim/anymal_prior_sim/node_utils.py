@@ -1,5 +1,6 @@
 """Shared by our nodes and their monitors: parameters declared from the package YAML and validated,
-throttled logging, input silence, service calls that survive a lost response."""
+throttled logging, input silence and subscriptions made again, service calls that survive a lost
+response."""
 
 from __future__ import annotations
 
@@ -78,22 +79,57 @@ class InputSilence:
         self._last[topic] = self.clock()
         self._ever[topic] = True
 
-    def silent(self, publishers: Mapping[str, int]) -> list[str]:
-        """One line per topic that ``publishers`` (topic -> count) says someone offers and that has
-        been silent for ``after_s`` or more while offered (a publisher that is still starting up
-        counts from when it was first seen here, not from this node's start); [] when off."""
+    def overdue(self, publishers: Mapping[str, int]) -> list[tuple[str, str]]:
+        """(topic, line) for each topic that ``publishers`` (topic -> count) says someone offers and
+        that has been silent for ``after_s`` or more while offered (a publisher that is still
+        starting up counts from when it was first seen here, not from this node's start); [] when off."""
         if self.after_s <= 0:
             return []
-        now, lines = self.clock(), []
+        now, out = self.clock(), []
         for topic in self._last:
             n = publishers.get(topic, 0)
             if n <= 0:
                 self._last[topic] = now  # silence counts only while offered
             elif now - self._last[topic] >= self.after_s:
                 since = "since its last message" if self._ever[topic] else "never, since it was offered"
-                lines.append(f"no {topic} for over {self.after_s:g} s ({since}) while {n} publisher(s) offer it: "
-                             f"a transport that delivers nothing (docs/faults.md), or a publisher that stopped")
-        return lines
+                out.append((topic, f"no {topic} for over {self.after_s:g} s ({since}) while {n} publisher(s) offer it: "
+                                   f"a transport that delivers nothing (docs/faults.md), or a publisher that stopped"))
+        return out
+
+    def silent(self, publishers: Mapping[str, int]) -> list[str]:
+        """The lines of ``overdue``."""
+        return [line for _, line in self.overdue(publishers)]
+
+    def restart(self, topic: str) -> None:
+        """Count ``topic``'s silence from now (its subscription was made again), without calling it heard."""
+        self._last[topic] = self.clock()
+
+
+class RenewableSubscriptions:
+    """A node's input subscriptions, each of which can be made again as it was first made.
+
+    A restarted node can sit with matched publishers and receive nothing (Fast DDS shared memory after
+    a SIGKILL, docs/faults.md); which side is stuck is not known. A new subscription is a new reader
+    that the publishers match afresh, the one remedy open to the node itself, at no cost when the
+    topic is merely quiet."""
+
+    def __init__(self, node: Node):
+        self.node = node
+        self._made: dict[str, tuple[Any, Callable, Any, Any]] = {}
+        self.renewed: dict[str, int] = {}
+
+    def create(self, msg_type: Any, topic: str, callback: Callable, qos: Any) -> Any:
+        sub = self.node.create_subscription(msg_type, topic, callback, qos)
+        self._made[topic], self.renewed[topic] = (msg_type, callback, qos, sub), 0
+        return sub
+
+    def renew(self, topic: str) -> Any:
+        msg_type, callback, qos, old = self._made[topic]
+        self.node.destroy_subscription(old)
+        sub = self.node.create_subscription(msg_type, topic, callback, qos)
+        self._made[topic] = (msg_type, callback, qos, sub)
+        self.renewed[topic] += 1
+        return sub
 
 
 class ServiceTimeout(RuntimeError):
