@@ -108,3 +108,25 @@ def test_perception_node_logs_an_offered_input_that_sends_nothing_and_subscribes
     assert "no /joint_states" not in late and "no /elevation_map" not in out, out  # heard / nobody offers it
     assert "no /odom" not in after, after  # the subscription made again receives
     assert "exit code 0" in out, out
+
+
+def test_policy_node_subscribes_again_to_an_offered_sensor_input_that_sends_nothing():
+    from anymal_prior_msgs.msg import FootHeightScan
+
+    domain = unique_domain_id()
+    proc = Process("anymal_prior_policy", "policy", ["--ros-args", "-p", "input_silence_s:=0.5"], domain)
+    probe = Probe(domain)
+    try:
+        scan_pub = probe.node.create_publisher(FootHeightScan, "/perception/foot_scan", 10)  # offered, never sent
+        probe.spin_until(lambda: scan_pub.get_subscription_count(), DISCOVERY, "policy discovery")
+        probe.spin_until(lambda: "subscribed to it again (2 time(s)" in proc.output(), 20.0,
+                         "two renewals of /perception/foot_scan")
+        # the node subscribes again, it does not just drop the subscription (spin_until raises if not)
+        probe.spin_until(lambda: scan_pub.get_subscription_count() == 1, DISCOVERY, "the renewed subscription")
+    finally:
+        probe.close()
+        out = proc.stop()
+    assert "no /perception/foot_scan for over 0.5 s (never, since it was offered) while 1 publisher(s) offer it" in out, out
+    assert "subscribed to it again (1 time(s) so far)" in out, out
+    assert "no /joint_states" not in out and "no /odom" not in out, out  # nobody offers them
+    assert "exit code 0" in out, out

@@ -35,7 +35,8 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, declare_validated, spin_node
+from anymal_prior_sim.node_utils import (ConfigError, InputSilence, RenewableSubscriptions, ThrottledLog,
+                                         declare_validated, spin_node)
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import stamp, to_seconds
 
@@ -51,7 +52,7 @@ NODE_NAME = "anymal_prior_policy"
 SCHEMA: dict[str, Spec] = {
     "lowlevel_path": Spec(str), "student_path": Spec(str), "control": Spec(str, choices=("motion", "goal")),
     "motion": Spec(str), "max_age_s": Spec(float, 0.001, 10.0), "max_latency_s": Spec(float, 0.0, 10.0),
-    "watchdog_s": Spec(float, 0.01, 60.0),
+    "watchdog_s": Spec(float, 0.01, 60.0), "input_silence_s": Spec(float, 0.0, 600.0),
     "reach_distance": Spec(float, 0.01, 10.0), "reach_dwell_s": Spec(float, 0.0, 60.0),
     "max_goal_distance": Spec(float, 0.1, 1000.0), "velocity_command": Spec(float, 0.0, 5.0),
     "cmd_vel_timeout_s": Spec(float, 0.0, 60.0), "odom_frame": Spec(str), "base_frame": Spec(str),
@@ -122,10 +123,15 @@ class PolicyNode(Node):
             if p["publish_markers"] else None
         self.path: collections.deque = collections.deque(maxlen=PATH_POINTS)  # base positions walked, odom
         self.ticks = 0
-        self.create_subscription(JointState, JOINT_STATES, self._on_joints, RELIABLE)
-        self.create_subscription(Odometry, ODOM, self._on_odom, RELIABLE)
-        self.create_subscription(FootHeightScan, FOOT_SCAN, self._on_scan, RELIABLE)
-        self.create_subscription(SparseLidarScan, SPARSE_LIDAR, self._on_sparse, RELIABLE)
+        self.inputs = RenewableSubscriptions(self)
+        self.inputs.create(JointState, JOINT_STATES, self._on_joints, RELIABLE)
+        self.inputs.create(Odometry, ODOM, self._on_odom, RELIABLE)
+        self.inputs.create(FootHeightScan, FOOT_SCAN, self._on_scan, RELIABLE)
+        self.inputs.create(SparseLidarScan, SPARSE_LIDAR, self._on_sparse, RELIABLE)
+        self.silence = InputSilence(list(SENSOR_INPUTS), p["input_silence_s"])
+        if p["input_silence_s"] > 0:
+            self.create_timer(max(0.1, p["input_silence_s"] / 2), self._check_inputs,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(PoseStamped, "/goal_pose", self._on_goal, RELIABLE)
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, RELIABLE)
         self.create_subscription(String, "/policy/motion", self._on_motion, RELIABLE)
@@ -140,7 +146,16 @@ class PolicyNode(Node):
             + (f"; student {p['student_path']}" if student else "; no student"))
 
     # --- inputs -------------------------------------------------------------------------------
+    def _check_inputs(self) -> None:
+        """As the perception node: a sensor input silent for ``input_silence_s`` while offered is
+        named and its subscription made again (the stale-input stops alone do not say which)."""
+        for topic, line in self.silence.overdue({t: self.count_publishers(t) for t in self.silence.topics}):
+            self.inputs.renew(topic)
+            self.silence.restart(topic)
+            self.warn("warning", f"{line}; subscribed to it again ({self.inputs.renewed[topic]} time(s) so far)")
+
     def _on_joints(self, msg: JointState) -> None:
+        self.silence.heard(JOINT_STATES)
         t = to_seconds(msg.header.stamp)
         self.last_joint_time = self.get_clock().now()
         self.last_joint_steady = time.monotonic()
@@ -158,6 +173,7 @@ class PolicyNode(Node):
         self._flush()
 
     def _on_odom(self, msg: Odometry) -> None:
+        self.silence.heard(ODOM)
         if msg.header.frame_id != self.p["odom_frame"] or msg.child_frame_id != self.p["base_frame"]:
             self.warn("warning", f"ignoring /odom in frame '{msg.header.frame_id}' -> '{msg.child_frame_id}', "
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
@@ -180,11 +196,13 @@ class PolicyNode(Node):
         return Extero(t, v, bool(msg.valid), msg.status)
 
     def _on_scan(self, msg: FootHeightScan) -> None:
+        self.silence.heard(FOOT_SCAN)
         e = self._extero(msg, msg.heights, self.scan_points, "heights")
         self.scans.add(e.stamp, e)
         self._flush()
 
     def _on_sparse(self, msg: SparseLidarScan) -> None:
+        self.silence.heard(SPARSE_LIDAR)
         self.sparse = self._extero(msg, msg.ranges, self.cone_bins, "ranges")
         self._flush()
 
