@@ -194,7 +194,7 @@ def test_the_students_cone_is_held_from_one_lidar_scan_to_the_next(prior):
     assert (teacher_changes >= 15).all(), teacher_changes
 
 
-def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path):
+def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path, capsys):
     """`student train --resume CKPT --teacher OTHER`: the student goes on from CKPT, the labels come
     from OTHER (not from the teacher weights CKPT carries)."""
     from anymal_prior_training.checkpoints import load_checkpoint
@@ -213,6 +213,12 @@ def test_a_resume_continues_the_student_with_the_teacher_it_is_given(tmp_path):
     assert int(saved.stem.split("_")[1]) >= old["iter"]  # the student's iterations go on from the resumed ones
     for k, v in new_teacher.items():
         torch.testing.assert_close(ck["teacher_state_dict"][k], v)
+    # its checkpoints carry the student's curriculum levels, and a resume from one restores them
+    assert "curriculum" in ck["infos"]
+    capsys.readouterr()
+    assert S.main(["train", "--teacher", str(teacher), "--resume", str(saved), "--out", str(tmp_path / "again"),
+                   "--num-envs", "2", "--iterations", "1", "--set", "env.swing_fold=0.0"]) == 0
+    assert "curriculum levels of" in capsys.readouterr().out
     # the export ships beside the ONNX graph the checkpoint without its optimizer
     assert S.main(["export", "--checkpoint", str(saved), "--out", str(tmp_path / "export")]) == 0
     slim = load_checkpoint(tmp_path / "export" / "checkpoint.pt")

@@ -193,9 +193,10 @@ def main(argv: list[str] | None = None) -> int:
     runner = make_runner(cfg, env, str(out))
     # rsl-rl's load unpickles: each file is first checked to load as weights only
     load_checkpoint(args.teacher, ("actor_state_dict",))
-    from .highlevel import check_action_settings
+    from .highlevel import check_action_settings, keep_run_state, restore_curriculum
 
     check_action_settings(args.teacher, cfg["teacher"])  # the teacher's labels mean what it trained them to
+    keep_run_state(runner, env)  # its checkpoints carry the student's curriculum levels, as the teacher's do
     if args.resume:  # the student (and its optimizer) goes on; the teacher is --teacher's, a newer one or the same
         from .distillation import DECODER_PREFIX, load_student_state
 
@@ -206,6 +207,9 @@ def main(argv: list[str] | None = None) -> int:
         if not slim and had_decoder == (runner.alg.student.decoder is not None):  # the same parameters: it goes on
             runner.alg.optimizer.load_state_dict(ck["optimizer_state_dict"])
         runner.current_learning_iteration = int(ck["iter"])
+        types = restore_curriculum(env, args.resume)  # none from checkpoints written before they carried them
+        print(f"resumed the student from {args.resume} at iteration {runner.current_learning_iteration}"
+              + (f"; curriculum levels of {', '.join(types)} restored" if types else "; curriculum from its first levels"))
     runner.load(args.teacher)  # a PPO checkpoint: rsl-rl loads its actor as the teacher, nothing else
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
