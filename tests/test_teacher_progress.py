@@ -23,3 +23,29 @@ def test_progress_joins_resumed_runs_in_wall_time(tmp_path, capsys):
     assert "stairs_up        mean level 3.00" in out
     assert "10 iterations, 0.03 h; last 5: reached 0.75, falls 0.10" in out  # 50 s + 50 s
     assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+def test_evals_place_goal_success_at_the_wall_time_training_reached_each_iteration(tmp_path, capsys):
+    import json
+
+    import pytest
+
+    (tmp_path / "a.log").write_text(_log(5, 1.0, 0.25))  # iterations 0-4, 10 s each
+
+    def metrics(name: str, rows: list) -> str:
+        (tmp_path / name).write_text(json.dumps({"terrains": [
+            {"terrain": t, "difficulty": d, "trials": n, "success": s} for t, d, n, s in rows]}))
+        return str(tmp_path / name)
+
+    low = metrics("low.json", [("flat", 0.5, 32, 8), ("boxes", 0.5, 32, 16), ("boxes", 1.0, 32, 4)])
+    paper = metrics("paper.json", [("flat", 1.0, 100, 30), ("boxes", 1.0, 100, 10)])
+    assert teacher_progress.main([str(tmp_path / "a.log"), "--smooth", "1", "--out", str(tmp_path / "p.png"),
+                                  "--evals", f"3={low}", f"3={paper}", f"1={low}"]) == 0
+    out = capsys.readouterr().out
+    # iteration 3 was first logged 40 s in; at 1.0 the 200 trials of the paper's file count, not the 64 too
+    assert "        3     0.01  0.5: 24/64, 1: 40/200" in out, out
+    assert "        1     0.01  0.5: 24/64, 1: 4/32" in out, out
+    with pytest.raises(SystemExit, match="lies beyond the logs"):
+        teacher_progress.main([str(tmp_path / "a.log"), "--evals", f"9={low}"])
+    with pytest.raises(SystemExit, match="expected ITER=METRICS"):
+        teacher_progress.main([str(tmp_path / "a.log"), "--evals", low])

@@ -48,9 +48,10 @@ def parse(path: pathlib.Path) -> dict[str, np.ndarray]:
     raw = gzip.decompress(path.read_bytes()) if path.suffix == ".gz" else path.read_bytes()
     text = raw.decode(errors="replace")
     blocks = text.split("Learning iteration")[1:]
-    out: dict[str, list] = {k: [] for k in (*FIELDS, *OPTIONAL)}
+    out: dict[str, list] = {k: [] for k in (*FIELDS, *OPTIONAL, "iteration")}
     for b in blocks:
-        vals = {}
+        head = re.match(r"\D*(\d+)", b)  # "Learning iteration N/M": the run's own iteration count
+        vals = {"iteration": float(head.group(1)) if head else float("nan")}
         for k, rx in FIELDS.items():
             m = re.search(rx, b)
             if m is None:
