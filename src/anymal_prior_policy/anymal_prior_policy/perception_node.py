@@ -126,13 +126,9 @@ class Perception(Node):
 
     # --- inputs -----------------------------------------------------------------------------
     def _check_inputs(self) -> None:
-        """An input silent for ``input_silence_s`` while offered is named, and its subscription made
-        again (``RenewableSubscriptions``); its silence then counts afresh, so a quiet publisher costs
-        one new subscription every ``input_silence_s``."""
-        for topic, line in self.silence.overdue({t: self.count_publishers(t) for t in self.silence.topics}):
-            self.inputs.renew(topic)
-            self.silence.restart(topic)
-            self.warn("warning", f"{line}; subscribed to it again ({self.inputs.renewed[topic]} time(s) so far)")
+        """An input silent for ``input_silence_s`` while a publisher offers it is named and its
+        subscription made again (``RenewableSubscriptions.renew_silent``)."""
+        self.inputs.renew_silent(self.silence, self.warn)
 
     def _on_odom(self, msg: Odometry) -> None:
         self.silence.heard("/odom")

@@ -147,12 +147,9 @@ class PolicyNode(Node):
 
     # --- inputs -------------------------------------------------------------------------------
     def _check_inputs(self) -> None:
-        """As the perception node: a sensor input silent for ``input_silence_s`` while offered is
-        named and its subscription made again (the stale-input stops alone do not say which)."""
-        for topic, line in self.silence.overdue({t: self.count_publishers(t) for t in self.silence.topics}):
-            self.inputs.renew(topic)
-            self.silence.restart(topic)
-            self.warn("warning", f"{line}; subscribed to it again ({self.inputs.renewed[topic]} time(s) so far)")
+        """An input silent for ``input_silence_s`` while a publisher offers it is named and its
+        subscription made again (``RenewableSubscriptions.renew_silent``)."""
+        self.inputs.renew_silent(self.silence, self.warn)
 
     def _on_joints(self, msg: JointState) -> None:
         self.silence.heard(JOINT_STATES)

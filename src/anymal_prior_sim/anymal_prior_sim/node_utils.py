@@ -131,6 +131,14 @@ class RenewableSubscriptions:
         self.renewed[topic] += 1
         return sub
 
+    def renew_silent(self, silence: InputSilence, warn: Callable[[str, str], None]) -> None:
+        """Each input ``silence`` finds overdue is named (``warn``) and made again; its silence then
+        counts afresh, so a merely quiet publisher costs one new subscription every ``after_s``."""
+        for topic, line in silence.overdue({t: self.node.count_publishers(t) for t in silence.topics}):
+            self.renew(topic)
+            silence.restart(topic)
+            warn("warning", f"{line}; subscribed to it again ({self.renewed[topic]} time(s) so far)")
+
 
 class ServiceTimeout(RuntimeError):
     """No response to any of the requests sent within the timeout."""
