@@ -1,5 +1,5 @@
 """Inputs that go quiet while a publisher still offers them are named in the node's log
-(``node_utils.InputSilence``) and subscribed to again (``node_utils.RenewableSubscriptions``): the
+(``node_utils.InputSilence``) and subscribed to again (``node_utils.WatchedInputs``): the
 case the fault harness met after a SIGKILLed perception node came back and received nothing, with
 the bridge still publishing (docs/faults.md)."""
 
@@ -14,6 +14,10 @@ from ros_helpers import Probe, Process, unique_domain_id
 from test_bridge_ros import DISCOVERY
 
 
+def _lines(s: InputSilence, publishers: dict) -> list[str]:
+    return [line for _, line in s.overdue(publishers)]
+
+
 class Clock:
     def __init__(self) -> None:
         self.t = 100.0
@@ -26,15 +30,15 @@ def test_silent_names_only_quiet_topics_that_have_publishers():
     clock = Clock()
     s = InputSilence(["/a", "/b", "/c"], 2.0, clock)
     clock.t += 1.9
-    assert s.silent({"/a": 1, "/b": 1}) == []  # /c: nobody offers it yet
+    assert _lines(s, {"/a": 1, "/b": 1}) == []  # /c: nobody offers it yet
     clock.t += 0.2
     s.heard("/b")
-    lines = s.silent({"/a": 1, "/b": 1, "/c": 1})
+    lines = _lines(s, {"/a": 1, "/b": 1, "/c": 1})
     assert len(lines) == 1 and lines[0].startswith("no /a for over 2 s (never, since it was offered) while 1 publisher(s)")
     clock.t += 1.75  # /c: its silence counts from the last check that found it unoffered (1.9 s after the start)
-    assert [l.split()[1] for l in s.silent({"/a": 1, "/b": 1, "/c": 1})] == ["/a"]
+    assert [l.split()[1] for l in _lines(s, {"/a": 1, "/b": 1, "/c": 1})] == ["/a"]
     clock.t += 0.3
-    lines = s.silent({"/a": 2, "/b": 1, "/c": 1})
+    lines = _lines(s, {"/a": 2, "/b": 1, "/c": 1})
     assert [l.split()[1] for l in lines] == ["/a", "/b", "/c"]
     assert "2 publisher(s)" in lines[0] and "since its last message" in lines[1]
 
@@ -56,7 +60,7 @@ def test_zero_turns_it_off_and_negative_is_an_error():
     clock = Clock()
     s = InputSilence(["/a"], 0.0, clock)
     clock.t += 1e6
-    assert s.silent({"/a": 1}) == []
+    assert _lines(s, {"/a": 1}) == []
     with pytest.raises(ValueError, match="after_s"):
         InputSilence(["/a"], -1.0)
 

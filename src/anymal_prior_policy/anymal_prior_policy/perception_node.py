@@ -29,15 +29,13 @@ import numpy as np
 from anymal_prior_msgs.msg import ElevationMap, FootHeightScan, SparseLidarScan
 from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.node_utils import (ConfigError, InputSilence, RenewableSubscriptions, ThrottledLog,
-                                         declare_validated, spin_node)
+from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, WatchedInputs, declare_validated, spin_node
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import CloudSerializer, read_cloud_xyz, stamp, to_seconds
 from anymal_prior_sim.sensors import GridMap
@@ -101,14 +99,11 @@ class Perception(Node):
         self.map: tuple[float, GridMap, object] | None = None  # (stamp [s], grid, stamp message)
         self.sparse: tuple[float, np.ndarray, str] | None = None  # (cloud stamp, ranges, problem or "")
         self.count = 0
-        inputs = ["/joint_states", "/odom", "/lidar/points"] + (["/elevation_map"] if self.builder is None else [])
-        self.silence = InputSilence(inputs, p["input_silence_s"])
-        if p["input_silence_s"] > 0:
-            self.create_timer(max(0.1, p["input_silence_s"] / 2), self._check_inputs, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.inputs = RenewableSubscriptions(self)
+        self.inputs = WatchedInputs(self, p["input_silence_s"], self.warn)
         self.inputs.create(JointState, "/joint_states", self._on_joints, RELIABLE)
         self.inputs.create(Odometry, "/odom", self._on_odom, RELIABLE)
-        self.inputs.create(ElevationMap, "/elevation_map", self._on_map, QoSProfile(depth=1))
+        # the map is an input only where perception does not build its own from the cloud
+        self.inputs.create(ElevationMap, "/elevation_map", self._on_map, QoSProfile(depth=1), watched=self.builder is None)
         self.inputs.create(PointCloud2, "/lidar/points", self._on_cloud, qos_profile_sensor_data)
         self.pub_scan = self.create_publisher(FootHeightScan, "/perception/foot_scan", RELIABLE)
         self.pub_sparse = self.create_publisher(SparseLidarScan, "/perception/sparse_lidar", RELIABLE)
@@ -125,13 +120,7 @@ class Perception(Node):
                                f"{p['terrain_source']}; sparse LiDAR {self.cone.num_azimuth}x{self.cone.num_elevation}")
 
     # --- inputs -----------------------------------------------------------------------------
-    def _check_inputs(self) -> None:
-        """An input silent for ``input_silence_s`` while a publisher offers it is named and its
-        subscription made again (``RenewableSubscriptions.renew_silent``)."""
-        self.inputs.renew_silent(self.silence, self.warn)
-
     def _on_odom(self, msg: Odometry) -> None:
-        self.silence.heard("/odom")
         if msg.header.frame_id != self.p["odom_frame"] or msg.child_frame_id != self.p["base_frame"]:
             self.warn("warning", f"ignoring /odom in frame '{msg.header.frame_id}' -> '{msg.child_frame_id}', "
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
@@ -155,7 +144,6 @@ class Perception(Node):
         self.pending.drain(lambda t, js, _: self._process(t, js), release_before)
 
     def _on_map(self, msg: ElevationMap) -> None:
-        self.silence.heard("/elevation_map")
         if self.builder is not None:
             return
         if msg.header.frame_id != self.p["odom_frame"]:
@@ -189,7 +177,6 @@ class Perception(Node):
         return pts, ""
 
     def _on_cloud(self, msg: PointCloud2) -> None:
-        self.silence.heard("/lidar/points")
         t = to_seconds(msg.header.stamp)
         pts, problem = self._cloud_points(msg)
         if pts is None:
@@ -213,7 +200,6 @@ class Perception(Node):
         self._publish_own_map(cloud_stamp)
 
     def _on_joints(self, msg: JointState) -> None:
-        self.silence.heard("/joint_states")
         self.count += 1
         if (self.count - 1) % self.p["publish_every"]:
             return

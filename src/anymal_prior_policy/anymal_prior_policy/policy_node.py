@@ -35,8 +35,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from anymal_prior_sim import robot as R
-from anymal_prior_sim.node_utils import (ConfigError, InputSilence, RenewableSubscriptions, ThrottledLog,
-                                         declare_validated, spin_node)
+from anymal_prior_sim.node_utils import ConfigError, ThrottledLog, WatchedInputs, declare_validated, spin_node
 from anymal_prior_sim.params import Spec
 from anymal_prior_sim.ros_msgs import stamp, to_seconds
 
@@ -123,15 +122,11 @@ class PolicyNode(Node):
             if p["publish_markers"] else None
         self.path: collections.deque = collections.deque(maxlen=PATH_POINTS)  # base positions walked, odom
         self.ticks = 0
-        self.inputs = RenewableSubscriptions(self)
+        self.inputs = WatchedInputs(self, p["input_silence_s"], self.warn)  # the sensor inputs
         self.inputs.create(JointState, JOINT_STATES, self._on_joints, RELIABLE)
         self.inputs.create(Odometry, ODOM, self._on_odom, RELIABLE)
         self.inputs.create(FootHeightScan, FOOT_SCAN, self._on_scan, RELIABLE)
         self.inputs.create(SparseLidarScan, SPARSE_LIDAR, self._on_sparse, RELIABLE)
-        self.silence = InputSilence(list(SENSOR_INPUTS), p["input_silence_s"])
-        if p["input_silence_s"] > 0:
-            self.create_timer(max(0.1, p["input_silence_s"] / 2), self._check_inputs,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(PoseStamped, "/goal_pose", self._on_goal, RELIABLE)
         self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, RELIABLE)
         self.create_subscription(String, "/policy/motion", self._on_motion, RELIABLE)
@@ -146,13 +141,7 @@ class PolicyNode(Node):
             + (f"; student {p['student_path']}" if student else "; no student"))
 
     # --- inputs -------------------------------------------------------------------------------
-    def _check_inputs(self) -> None:
-        """An input silent for ``input_silence_s`` while a publisher offers it is named and its
-        subscription made again (``RenewableSubscriptions.renew_silent``)."""
-        self.inputs.renew_silent(self.silence, self.warn)
-
     def _on_joints(self, msg: JointState) -> None:
-        self.silence.heard(JOINT_STATES)
         t = to_seconds(msg.header.stamp)
         self.last_joint_time = self.get_clock().now()
         self.last_joint_steady = time.monotonic()
@@ -170,7 +159,6 @@ class PolicyNode(Node):
         self._flush()
 
     def _on_odom(self, msg: Odometry) -> None:
-        self.silence.heard(ODOM)
         if msg.header.frame_id != self.p["odom_frame"] or msg.child_frame_id != self.p["base_frame"]:
             self.warn("warning", f"ignoring /odom in frame '{msg.header.frame_id}' -> '{msg.child_frame_id}', "
                                  f"expected '{self.p['odom_frame']}' -> '{self.p['base_frame']}'")
@@ -193,13 +181,11 @@ class PolicyNode(Node):
         return Extero(t, v, bool(msg.valid), msg.status)
 
     def _on_scan(self, msg: FootHeightScan) -> None:
-        self.silence.heard(FOOT_SCAN)
         e = self._extero(msg, msg.heights, self.scan_points, "heights")
         self.scans.add(e.stamp, e)
         self._flush()
 
     def _on_sparse(self, msg: SparseLidarScan) -> None:
-        self.silence.heard(SPARSE_LIDAR)
         self.sparse = self._extero(msg, msg.ranges, self.cone_bins, "ranges")
         self._flush()
 

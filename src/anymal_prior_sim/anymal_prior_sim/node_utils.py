@@ -11,6 +11,7 @@ from typing import Any, Callable, Mapping
 
 from ament_index_python.packages import get_package_share_directory
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from .params import ConfigError, Spec, load_ros_params, validate
@@ -67,9 +68,14 @@ class InputSilence:
         if after_s < 0:
             raise ValueError(f"InputSilence: after_s must be >= 0 (0: off), got {after_s}")
         self.after_s, self.clock = after_s, clock
-        start = clock()
-        self._last = {t: start for t in topics}  # a topic never heard counts from the node's start
-        self._ever = {t: False for t in topics}
+        self._last: dict[str, float] = {}
+        self._ever: dict[str, bool] = {}
+        for t in topics:
+            self.watch(t)
+
+    def watch(self, topic: str) -> None:
+        """Watch ``topic`` too; never heard yet, its silence counts from now (the node's start)."""
+        self._last[topic], self._ever[topic] = self.clock(), False
 
     @property
     def topics(self) -> list[str]:
@@ -96,29 +102,39 @@ class InputSilence:
                                    f"a transport that delivers nothing (docs/faults.md), or a publisher that stopped"))
         return out
 
-    def silent(self, publishers: Mapping[str, int]) -> list[str]:
-        """The lines of ``overdue``."""
-        return [line for _, line in self.overdue(publishers)]
-
     def restart(self, topic: str) -> None:
         """Count ``topic``'s silence from now (its subscription was made again), without calling it heard."""
         self._last[topic] = self.clock()
 
 
-class RenewableSubscriptions:
-    """A node's input subscriptions, each of which can be made again as it was first made.
+class WatchedInputs:
+    """A node's input subscriptions, watched for silence and made again when one stays silent.
 
     A restarted node can sit with matched publishers and receive nothing (Fast DDS shared memory after
-    a SIGKILL, docs/faults.md); which side is stuck is not known. A new subscription is a new reader
-    that the publishers match afresh, the one remedy open to the node itself, at no cost when the
-    topic is merely quiet."""
+    a SIGKILL, docs/faults.md); which side is stuck is not known. So a watched input that has had no
+    message for ``after_s`` while a publisher offers it (``InputSilence``) is named in a warning and
+    its subscription made again: a new reader that the publishers match afresh, the one remedy open to
+    the node itself, at no cost when the topic is merely quiet (its silence then counts afresh, so
+    one new subscription every ``after_s``). Each message marks its topic heard before the node's
+    callback runs; ``after_s`` 0 watches nothing."""
 
-    def __init__(self, node: Node):
-        self.node = node
+    def __init__(self, node: Node, after_s: float, warn: Callable[[str, str], None]):
+        self.node, self.warn = node, warn
+        self.silence = InputSilence([], after_s)
         self._made: dict[str, tuple[Any, Callable, Any, Any]] = {}
         self.renewed: dict[str, int] = {}
+        if after_s > 0:
+            node.create_timer(max(0.1, after_s / 2), self.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def create(self, msg_type: Any, topic: str, callback: Callable, qos: Any) -> Any:
+    def create(self, msg_type: Any, topic: str, callback: Callable, qos: Any, watched: bool = True) -> Any:
+        """``node.create_subscription``, the topic watched unless ``watched`` is False."""
+        if watched:
+            self.silence.watch(topic)
+            heard, inner = self.silence.heard, callback
+
+            def callback(msg: Any) -> None:
+                heard(topic)
+                inner(msg)
         sub = self.node.create_subscription(msg_type, topic, callback, qos)
         self._made[topic], self.renewed[topic] = (msg_type, callback, qos, sub), 0
         return sub
@@ -131,13 +147,11 @@ class RenewableSubscriptions:
         self.renewed[topic] += 1
         return sub
 
-    def renew_silent(self, silence: InputSilence, warn: Callable[[str, str], None]) -> None:
-        """Each input ``silence`` finds overdue is named (``warn``) and made again; its silence then
-        counts afresh, so a merely quiet publisher costs one new subscription every ``after_s``."""
-        for topic, line in silence.overdue({t: self.node.count_publishers(t) for t in silence.topics}):
+    def check(self) -> None:
+        for topic, line in self.silence.overdue({t: self.node.count_publishers(t) for t in self.silence.topics}):
             self.renew(topic)
-            silence.restart(topic)
-            warn("warning", f"{line}; subscribed to it again ({self.renewed[topic]} time(s) so far)")
+            self.silence.restart(topic)
+            self.warn("warning", f"{line}; subscribed to it again ({self.renewed[topic]} time(s) so far)")
 
 
 class ServiceTimeout(RuntimeError):
