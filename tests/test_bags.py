@@ -11,6 +11,11 @@ from anymal_prior_sim.bag_io import typestore_for
 from ros_helpers import Probe, Process, bridge_args, unique_domain_id
 
 
+# the bridge's run: long enough that the recorder finds its topics while it runs, also on a machine
+# just out of bootstrap (a 2 s run left one sqlite3 bag in a fresh-clone CI with /clock alone)
+RUN_S = 6.0
+
+
 @pytest.fixture(scope="module", params=["mcap", "sqlite3"])
 def recorded(request, tmp_path_factory):
     domain = unique_domain_id()
@@ -18,7 +23,7 @@ def recorded(request, tmp_path_factory):
     rec = Process("anymal_prior_sim", "record_bag",
                   [str(bag), "--until-gone", "--storage", request.param, "--discovery-timeout", "30"], domain)
     bridge = Process("anymal_prior_sim", "bridge",
-                     bridge_args(mode="realtime", terrain="boxes", duration_s=2.0), domain)
+                     bridge_args(mode="realtime", terrain="boxes", duration_s=RUN_S), domain)
     assert bridge.wait(60) == 0, bridge.output()
     assert rec.wait(60) == 0, rec.output()
     return bag
@@ -30,7 +35,7 @@ def test_bag_holds_every_topic_and_deserialises(recorded):
         assert {"/clock", "/joint_states", "/imu/data", "/odom", "/lidar/points", "/elevation_map",
                 "/foot_contacts"} <= set(by_topic)
         store = typestore_for([c.msgtype for c in reader.connections])
-        # 100 joint states in 2 s at 50 Hz; those before the recorder's discovery of the bridge
+        # 50 joint states a second at 50 Hz; those before the recorder's discovery of the bridge
         # (seconds on a loaded machine) go by unrecorded, but from the first recorded one on none
         # is missing, up to the bridge's last
         stamps = []
@@ -40,7 +45,7 @@ def test_bag_holds_every_topic_and_deserialises(recorded):
             stamps.append(js.header.stamp.sec + 1e-9 * js.header.stamp.nanosec)
         assert len(stamps) >= 5, stamps
         np.testing.assert_allclose(np.diff(stamps), 0.02, atol=1e-6)
-        assert stamps[-1] == pytest.approx(2.0, abs=0.021)
+        assert stamps[-1] == pytest.approx(RUN_S, abs=0.021)
         for conn, _, raw in reader.messages(connections=[by_topic["/elevation_map"]]):
             em = store.deserialize_cdr(raw, conn.msgtype)
             assert em.heights.shape == (em.size_x * em.size_y,) and np.isfinite(em.heights).all()
