@@ -138,10 +138,23 @@ def test_goals_come_every_interval(prior):
 def test_bad_configs_name_the_key(prior):
     with pytest.raises(ConfigError, match="env.nominal_motion"):
         HighLevelEnv(_cfg(nominal_motion="moonwalk"), prior)
-    with pytest.raises(ConfigError, match="expected env.KEY=VALUE or ppo.KEY=VALUE"):
-        load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["rewards.torques.weight=1"])
+    with pytest.raises(ConfigError, match="rewards.TERM.PARAM=VALUE with TERM one of"):
+        load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["rewards.torque.weight=1"])
+    with pytest.raises(ConfigError, match="expected env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE"):
+        load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["critic.hidden=3"])
     with pytest.raises(ConfigError, match="goal_distance"):
         load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", overrides=["env.goal_distance=[1.0]"])
+
+
+def test_set_overrides_a_reward_term_of_the_table_in_use():
+    path = cfgmod.CONFIG_DIR / "highlevel_run.yaml"
+    cfg = load_config(path, overrides=["rewards.joint_residual.weight=-0.02"])
+    assert cfg["rewards"]["joint_residual"] == {"weight": -0.02}
+    assert load_config(path)["rewards"]["joint_residual"] == {"weight": -0.1}
+    minimal = load_config(path, minimal_rewards=True, overrides=["rewards.joint_residual.weight=-0.05"])
+    assert minimal["rewards"]["joint_residual"] == {"weight": -0.05}
+    with pytest.raises(ConfigError, match="TERM one of"):  # the minimal table has no torques term
+        load_config(path, minimal_rewards=True, overrides=["rewards.torques.weight=-1e-5"])
 
 
 def test_goal_reaching_evaluation_counts_successes_and_falls(prior, tmp_path):

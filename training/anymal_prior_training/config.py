@@ -16,15 +16,26 @@ def load(path: str | pathlib.Path, schema: Mapping[str, Spec], overrides: Mappin
     return validate(values, schema, where=str(path))
 
 
-def set_override(raw: dict, item: str, expected: str, sections: tuple[str, ...] = ("env", "ppo")) -> None:
+def set_override(raw: dict, item: str, expected: str, sections: tuple[str, ...] = ("env", "ppo"),
+                 rewards: str | None = None) -> None:
     """Apply one ``--set SECTION.KEY=VALUE`` (a section of ``sections``) to a raw config, the value
-    read as YAML; anything else is refused with ``expected`` (what the command accepts)."""
+    read as YAML; anything else is refused with ``expected`` (what the command accepts). With
+    ``rewards`` (the name of the raw config's reward table in use) ``rewards.TERM.PARAM=VALUE`` sets
+    a parameter or the weight of a term that table already has: a new term is a change to the file,
+    not to one run."""
     import yaml
 
     from anymal_prior_sim.params import ConfigError
 
     key, sep, value = item.partition("=")
     section, _, name = key.partition(".")
+    if rewards is not None and section == "rewards" and sep:
+        term, _, param = name.partition(".")
+        if term not in raw[rewards] or not param:
+            raise ConfigError(f"--set {item!r}: expected rewards.TERM.PARAM=VALUE with TERM one of "
+                              f"{sorted(raw[rewards])}")
+        raw[rewards][term][param] = yaml.safe_load(value)
+        return
     if not sep or section not in sections or not name:
         raise ConfigError(f"--set {item!r}: expected {expected}")
     raw[section][name] = yaml.safe_load(value)

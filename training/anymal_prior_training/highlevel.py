@@ -70,7 +70,8 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
     if num_envs is not None:
         raw["env"]["num_envs"] = num_envs
     for item in overrides:
-        cfgmod.set_override(raw, item, "env.KEY=VALUE or ppo.KEY=VALUE")
+        cfgmod.set_override(raw, item, "env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE",
+                            rewards="rewards_minimal" if minimal_rewards else "rewards")
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"),
             "rewards": raw["rewards_minimal" if minimal_rewards else "rewards"],
             "ppo": validate(raw["ppo"], HIGHLEVEL_PPO_SCHEMA, f"{path}: ppo")}
@@ -198,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--threads", type=int, default=None, help="torch and physics threads (default: the config's nthread)")
     t.add_argument("--minimal-rewards", action="store_true", help="the paper's minimal table (its extended experiment)")
-    t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="override env. or ppo. values")
+    t.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="override env. or ppo. values, or rewards.TERM.PARAM of the reward table in use")
     x = sub.add_parser("export", help="a training checkpoint -> ONNX + manifest + weights-only checkpoint")
     x.add_argument("--checkpoint", required=True)
     x.add_argument("--config", default=str(cfgmod.CONFIG_DIR / "highlevel_run.yaml"))

@@ -23,7 +23,6 @@ import sys
 import mujoco
 import numpy as np
 import torch
-import yaml
 
 from anymal_prior_policy.manifest import LOWLEVEL_FORMAT, sha256
 from anymal_prior_policy.runtime import lowlevel_expectations
@@ -70,16 +69,7 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
     if num_envs is not None:
         raw["env"]["num_envs"] = num_envs
     for item in overrides:
-        key, sep, value = item.partition("=")
-        section, _, name = key.partition(".")
-        if section == "rewards" and sep:  # rewards.TERM.PARAM: only a term the file already has
-            term, _, param = name.partition(".")
-            if term not in raw["rewards"] or not param:
-                raise ConfigError(f"--set {item!r}: expected rewards.TERM.PARAM=VALUE with TERM one of "
-                                  f"{sorted(raw['rewards'])}")
-            raw["rewards"][term][param] = yaml.safe_load(value)
-            continue
-        cfgmod.set_override(raw, item, "env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE")
+        cfgmod.set_override(raw, item, "env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE", rewards="rewards")
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"), "rewards": raw["rewards"],
             "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
 
