@@ -26,33 +26,63 @@ class Clock:
         return self.t
 
 
+BRIDGE = {"bridge"}  # publisher identities (WatchedInputs passes endpoint GIDs)
+
+
 def test_silent_names_only_quiet_topics_that_have_publishers():
     clock = Clock()
     s = InputSilence(["/a", "/b", "/c"], 2.0, clock)
+    assert _lines(s, {"/a": BRIDGE, "/b": BRIDGE}) == []  # first seen offered now; /c: nobody offers it yet
     clock.t += 1.9
-    assert _lines(s, {"/a": 1, "/b": 1}) == []  # /c: nobody offers it yet
+    assert _lines(s, {"/a": BRIDGE, "/b": BRIDGE}) == []
     clock.t += 0.2
     s.heard("/b")
-    lines = _lines(s, {"/a": 1, "/b": 1, "/c": 1})
+    lines = _lines(s, {"/a": BRIDGE, "/b": BRIDGE, "/c": BRIDGE})
     assert len(lines) == 1 and lines[0].startswith("no /a for over 2 s (never, since it was offered) while 1 publisher(s)")
-    clock.t += 1.75  # /c: its silence counts from the last check that found it unoffered (1.9 s after the start)
-    assert [l.split()[1] for l in _lines(s, {"/a": 1, "/b": 1, "/c": 1})] == ["/a"]
-    clock.t += 0.3
-    lines = _lines(s, {"/a": 2, "/b": 1, "/c": 1})
+    clock.t += 1.9  # /c: its silence counts from the check that first found it offered
+    assert [l.split()[1] for l in _lines(s, {"/a": BRIDGE, "/b": BRIDGE, "/c": BRIDGE})] == ["/a"]
+    clock.t += 0.2
+    lines = _lines(s, {"/a": BRIDGE, "/b": BRIDGE, "/c": BRIDGE})
     assert [l.split()[1] for l in lines] == ["/a", "/b", "/c"]
-    assert "2 publisher(s)" in lines[0] and "since its last message" in lines[1]
+    assert "since its last message" in lines[1]
+
+
+def test_a_restarted_publisher_gets_its_own_wait_before_its_silence_counts():
+    """The fault harness's perception kills (docs/faults.md): the killed node's publisher stays
+    offered until its lease ends and the restarted one appears beside it or in its place. The
+    policy, counting from the dead one's last message, subscribed again just as the new one came."""
+    clock = Clock()
+    s = InputSilence(["/scan"], 2.0, clock)
+    old, new = {"perception-1"}, {"perception-2"}
+    assert _lines(s, {"/scan": old}) == []
+    s.heard("/scan")
+    clock.t += 1.5  # killed 1.5 s ago; the restarted node's publisher appears beside the dead one
+    assert _lines(s, {"/scan": old | new}) == []
+    clock.t += 1.5  # 3 s since the last message, 1.5 s since the new publisher came: waited for
+    assert _lines(s, {"/scan": old | new}) == []
+    clock.t += 0.6
+    (line,) = _lines(s, {"/scan": old | new})
+    assert "while 2 publisher(s) offer it" in line and "since its last message" in line
+    s.restart("/scan")
+    clock.t += 1.5  # the dead one's lease ended: the same count as at the start, another publisher
+    assert _lines(s, {"/scan": new}) == []
+    clock.t += 1.9
+    assert _lines(s, {"/scan": new}) == []
+    clock.t += 0.2
+    assert len(_lines(s, {"/scan": new})) == 1
 
 
 def test_restart_counts_a_topics_silence_afresh_without_calling_it_heard():
     clock = Clock()
     s = InputSilence(["/a", "/b"], 2.0, clock)
+    assert s.overdue({"/a": BRIDGE, "/b": BRIDGE}) == []
     clock.t += 2.5
-    assert [t for t, _ in s.overdue({"/a": 1, "/b": 1})] == ["/a", "/b"]
+    assert [t for t, _ in s.overdue({"/a": BRIDGE, "/b": BRIDGE})] == ["/a", "/b"]
     s.restart("/a")  # its subscription was made again
     clock.t += 1.0
-    assert [t for t, _ in s.overdue({"/a": 1, "/b": 1})] == ["/b"]
+    assert [t for t, _ in s.overdue({"/a": BRIDGE, "/b": BRIDGE})] == ["/b"]
     clock.t += 1.0
-    (topic, line), _ = s.overdue({"/a": 1, "/b": 1})
+    (topic, line), _ = s.overdue({"/a": BRIDGE, "/b": BRIDGE})
     assert topic == "/a" and "(never, since it was offered)" in line  # still never heard
 
 
@@ -60,7 +90,7 @@ def test_zero_turns_it_off_and_negative_is_an_error():
     clock = Clock()
     s = InputSilence(["/a"], 0.0, clock)
     clock.t += 1e6
-    assert _lines(s, {"/a": 1}) == []
+    assert _lines(s, {"/a": BRIDGE}) == []
     with pytest.raises(ValueError, match="after_s"):
         InputSilence(["/a"], -1.0)
 

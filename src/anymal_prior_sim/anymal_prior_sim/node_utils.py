@@ -7,7 +7,7 @@ from __future__ import annotations
 import array
 import os
 import time
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Collection, Hashable, Mapping
 
 from ament_index_python.packages import get_package_share_directory
 from rcl_interfaces.msg import ParameterDescriptor
@@ -70,12 +70,13 @@ class InputSilence:
         self.after_s, self.clock = after_s, clock
         self._last: dict[str, float] = {}
         self._ever: dict[str, bool] = {}
+        self._offered: dict[str, frozenset] = {}
         for t in topics:
             self.watch(t)
 
     def watch(self, topic: str) -> None:
         """Watch ``topic`` too; never heard yet, its silence counts from now (the node's start)."""
-        self._last[topic], self._ever[topic] = self.clock(), False
+        self._last[topic], self._ever[topic], self._offered[topic] = self.clock(), False, frozenset()
 
     @property
     def topics(self) -> list[str]:
@@ -85,20 +86,23 @@ class InputSilence:
         self._last[topic] = self.clock()
         self._ever[topic] = True
 
-    def overdue(self, publishers: Mapping[str, int]) -> list[tuple[str, str]]:
-        """(topic, line) for each topic that ``publishers`` (topic -> count) says someone offers and
-        that has been silent for ``after_s`` or more while offered (a publisher that is still
-        starting up counts from when it was first seen here, not from this node's start); [] when off."""
+    def overdue(self, publishers: Mapping[str, Collection[Hashable]]) -> list[tuple[str, str]]:
+        """(topic, line) for each topic that ``publishers`` (topic -> the identities of the
+        publishers that offer it) says someone offers and that has been silent for ``after_s`` or
+        more while the same publishers offered it; [] when off. Silence counts from the last
+        message, or from when this set of publishers was first seen here: a publisher that starts
+        (a restarted node's) gets ``after_s`` to be matched and to send before its silence counts,
+        so a node restarted beside this one is waited for, not subscribed to again as it arrives."""
         if self.after_s <= 0:
             return []
         now, out = self.clock(), []
         for topic in self._last:
-            n = publishers.get(topic, 0)
-            if n <= 0:
-                self._last[topic] = now  # silence counts only while offered
-            elif now - self._last[topic] >= self.after_s:
+            who = frozenset(publishers.get(topic, ()))
+            if who != self._offered[topic]:
+                self._offered[topic], self._last[topic] = who, now  # nobody, or someone new: count afresh
+            elif who and now - self._last[topic] >= self.after_s:
                 since = "since its last message" if self._ever[topic] else "never, since it was offered"
-                out.append((topic, f"no {topic} for over {self.after_s:g} s ({since}) while {n} publisher(s) offer it: "
+                out.append((topic, f"no {topic} for over {self.after_s:g} s ({since}) while {len(who)} publisher(s) offer it: "
                                    f"a transport that delivers nothing (docs/faults.md), or a publisher that stopped"))
         return out
 
@@ -147,8 +151,15 @@ class WatchedInputs:
         self.renewed[topic] += 1
         return sub
 
+    def publishers(self, topic: str) -> set[tuple[int, ...]]:
+        """The endpoint GIDs of ``topic``'s publishers: a restarted publisher is a new one, even where
+        the count stays the same (its dead predecessor still offered until its lease ends). The names
+        are the subscription's own, after remapping (``--ros-args -r``)."""
+        resolved = self._made[topic][3].topic_name
+        return {tuple(info.endpoint_gid) for info in self.node.get_publishers_info_by_topic(resolved)}
+
     def check(self) -> None:
-        for topic, line in self.silence.overdue({t: self.node.count_publishers(t) for t in self.silence.topics}):
+        for topic, line in self.silence.overdue({t: self.publishers(t) for t in self.silence.topics}):
             self.renew(topic)
             self.silence.restart(topic)
             self.warn("warning", f"{line}; subscribed to it again ({self.renewed[topic]} time(s) so far)")
