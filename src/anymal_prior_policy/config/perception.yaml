@@ -21,4 +21,4 @@ anymal_prior_perception:
     lidar_frame: lidar
     publish_markers: true              # /perception/markers: foot scan samples, sparse cone rays (RViz, Foxglove)
     marker_every: 5                    # markers with every n-th output (10 Hz at the bridge's 50 Hz)
-    input_silence_s: 5.0               # [s] warn and subscribe again when an input has had no message this long while a publisher offers it (0: off)
+    input_silence_s: 5.0               # [s] warn and subscribe again when an input has had no message this long while the same publishers offer it (0: off)

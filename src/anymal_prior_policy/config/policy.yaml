@@ -9,7 +9,7 @@ anymal_prior_policy:
     max_latency_s: 0.06            # [s] use_sim_time: a joint state this much older than /clock when its tick comes -> safe stop (0: off)
     stop_damping: 5.0              # [N m s/rad] 0 .. 6: the safe stop's target is the default stance damped by this from the tick's joint velocities (commands.stop_target, the bridge's rule)
     watchdog_s: 0.5                # [s] no joint state this long (node clock) -> safe stop published
-    input_silence_s: 5.0           # [s] warn and subscribe again when a sensor input has had no message this long while a publisher offers it (0: off)
+    input_silence_s: 5.0           # [s] warn and subscribe again when a sensor input has had no message this long while the same publishers offer it (0: off)
     reach_distance: 0.3            # [m] goal reached within this planar distance ...
     reach_dwell_s: 0.5             # [s] ... held this long
     max_goal_distance: 20.0        # [m] farther goals are refused
