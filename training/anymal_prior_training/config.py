@@ -16,13 +16,11 @@ def load(path: str | pathlib.Path, schema: Mapping[str, Spec], overrides: Mappin
     return validate(values, schema, where=str(path))
 
 
-def set_override(raw: dict, item: str, expected: str, sections: tuple[str, ...] = ("env", "ppo"),
-                 rewards: str | None = None) -> None:
+def set_override(raw: dict, item: str, sections: tuple[str, ...] = ("env", "ppo"), rewards: str | None = None) -> None:
     """Apply one ``--set SECTION.KEY=VALUE`` (a section of ``sections``) to a raw config, the value
-    read as YAML; anything else is refused with ``expected`` (what the command accepts). With
-    ``rewards`` (the name of the raw config's reward table in use) ``rewards.TERM.PARAM=VALUE`` sets
-    a parameter or the weight of a term that table already has: a new term is a change to the file,
-    not to one run."""
+    read as YAML. With ``rewards`` (the name of the raw config's reward table in use)
+    ``rewards.TERM.PARAM=VALUE`` sets a parameter or the weight of a term that table already has: a
+    new term is a change to the file, not to one run. Anything else is refused, naming what is taken."""
     import yaml
 
     from anymal_prior_sim.params import ConfigError
@@ -37,5 +35,7 @@ def set_override(raw: dict, item: str, expected: str, sections: tuple[str, ...] 
         raw[rewards][term][param] = yaml.safe_load(value)
         return
     if not sep or section not in sections or not name:
+        forms = [f"{s}.KEY=VALUE" for s in sections] + (["rewards.TERM.PARAM=VALUE"] if rewards is not None else [])
+        expected = forms[0] if len(forms) == 1 else f"{', '.join(forms[:-1])} or {forms[-1]}"
         raise ConfigError(f"--set {item!r}: expected {expected}")
     raw[section][name] = yaml.safe_load(value)

@@ -69,11 +69,10 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
         raise ConfigError(f"{path}: expected exactly the sections env, rewards, rewards_minimal, ppo")
     if num_envs is not None:
         raw["env"]["num_envs"] = num_envs
+    table = "rewards_minimal" if minimal_rewards else "rewards"
     for item in overrides:
-        cfgmod.set_override(raw, item, "env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE",
-                            rewards="rewards_minimal" if minimal_rewards else "rewards")
-    return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"),
-            "rewards": raw["rewards_minimal" if minimal_rewards else "rewards"],
+        cfgmod.set_override(raw, item, rewards=table)
+    return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"), "rewards": raw[table],
             "ppo": validate(raw["ppo"], HIGHLEVEL_PPO_SCHEMA, f"{path}: ppo")}
 
 

@@ -69,7 +69,7 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
     if num_envs is not None:
         raw["env"]["num_envs"] = num_envs
     for item in overrides:
-        cfgmod.set_override(raw, item, "env.KEY=VALUE, ppo.KEY=VALUE or rewards.TERM.PARAM=VALUE", rewards="rewards")
+        cfgmod.set_override(raw, item, rewards="rewards")
     return {"env": validate(raw["env"], ENV_SCHEMA, f"{path}: env"), "rewards": raw["rewards"],
             "ppo": validate(raw["ppo"], PPO_SCHEMA, f"{path}: ppo")}
 

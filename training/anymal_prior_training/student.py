@@ -62,7 +62,7 @@ def load_config(path: str | pathlib.Path, num_envs: int | None = None, overrides
                                   [f"env.{k}={json.dumps(v)}" for k, v in (raw["env_overrides"] or {}).items()]
                                   + env_items)
     for item in (item for item in overrides if not item.startswith("env.")):
-        cfgmod.set_override(raw, item, "student.KEY=VALUE", sections=("student",))
+        cfgmod.set_override(raw, item, sections=("student",))
     noise = raw["noise"]
     if not isinstance(noise, dict) or set(noise) != {"proprio", "extero", "cone_period_steps"}:
         raise ConfigError(f"{path}: noise: expected the keys proprio, extero, cone_period_steps")
