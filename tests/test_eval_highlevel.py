@@ -16,3 +16,12 @@ def test_falls_after_contact_accounts_for_every_fall():
     touched = [c["front_shank"], c["hind_shank"], c["thigh"]]
     # a fall with no contact counts once, under "none"; one with contacts once per kind
     assert c["none"] + max(touched) <= r["falls"] <= c["none"] + sum(touched), (r["falls"], c)
+
+
+def test_approach_speed_is_the_walk_toward_the_goal():
+    r = E.evaluate(ROOT / "training" / "artifacts" / "teacher" / "checkpoint.pt", ROOT / "training" / "configs" / "highlevel_run.yaml",
+                   "flat", 4, 2.0, 4.0, 0.5, difficulty=0.0)
+    assert r["success"] == 4
+    # every robot covered at least the 1.5 m to the goal's radius in at most the time it took; none walks 3 m/s
+    assert 1.5 / r["time_to_goal_s"] * 0.5 < r["approach_speed_m_s"] < 3.0
+    assert r["approach_speed_m_s"] >= 1.5 / 4.0

@@ -48,6 +48,19 @@ def test_heading_velocity_is_speed_toward_the_goal_capped_by_v_cmd():
     assert RW.heading_velocity(far)[0] == pytest.approx(0.5)  # a unit direction: no growth with distance
 
 
+def test_heading_velocity_as_the_paper_writes_it_grows_with_the_distance():
+    s = _state(lin_vel=[[0.2, 0, 0], [0.2, 0, 0], [1.0, 0, 0], [1.0, 0, 0]], goal=[[5.0, 0], [0.5, 0], [0.5, 0], [0.1, 0]],
+               v_cmd=0.8)
+    # <v, d>: 5 m away 0.2 m/s already reaches the cap; 0.5 m away it pays 0.1, and 1 m/s 0.5; at the goal 0
+    np.testing.assert_allclose(RW.heading_velocity(s, unit_direction=0.0), [0.8, 0.1, 0.5, 0.0])
+    np.testing.assert_allclose(RW.heading_velocity(s), [0.2, 0.2, 0.8, 0.0])  # the unit direction: the default
+
+
+def test_overspeed_charges_the_planar_speed_above_v_cmd_only():
+    s = _state(lin_vel=[[1.8, 0, 0.3], [0.5, 0, 0], [0, -1.0, 0], [0.6, 0.8, 0]], goal=[[3.0, 0]] * 4, v_cmd=0.5)
+    np.testing.assert_allclose(RW.overspeed(s), [1.3**2, 0.0, 0.5**2, 0.5**2])  # vertical speed does not count
+
+
 def test_residual_stand_and_termination_terms():
     res = np.zeros((4, 12))
     res[0] = 0.1

@@ -108,6 +108,8 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
     fallen = np.zeros(trials, dtype=bool)
     first_reach = np.full(trials, np.nan)
     energy, path = np.zeros(trials), np.zeros(trials)
+    # the walk toward the goal: path and time until the goal is first reached, the robot falls or time ends
+    approach_path, approach_time = np.zeros(trials), np.zeros(trials)
     mass = float(env.backend.model.body_mass.sum())
     steps = int(round(seconds / env.dt))
     # leg contacts over the last second, to tell what came before a fall: (front shank, hind shank, thigh)
@@ -131,7 +133,11 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             s = env.state
             alive = ~fallen
             energy[alive] += np.abs(s["torque"] * s["joint_vel"]).sum(-1)[alive] * env.dt
-            path[alive] += np.linalg.norm(s["qpos"][:, :2] - xy, axis=-1)[alive]
+            step = np.linalg.norm(s["qpos"][:, :2] - xy, axis=-1)
+            path[alive] += step[alive]
+            walking = alive & np.isnan(first_reach)
+            approach_path[walking] += step[walking]
+            approach_time[walking] += env.dt
             near = alive & np.isnan(first_reach) & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
             first_reach[near] = (t + 1) * env.dt
     # the distance at the end of the goal's interval, before the environment gives a new goal
@@ -143,6 +149,8 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             "falls": int(fallen.sum()),
             "final_distance_m": {"mean": mean(final[~fallen]), "min": float(final.min())},
             "time_to_goal_s": mean(first_reach[reached]), "cost_of_transport": mean(cot[~fallen & (path > 0.5)]),
+            # mean planar speed on the way to the goal, fallen robots' included (until they fell)
+            "approach_speed_m_s": mean(approach_path[approach_time > 0] / approach_time[approach_time > 0]),
             # falls with that leg contact in the second before them (a fall may count under several; "none": no leg contact)
             "falls_after_contact": before_fall}
 
@@ -175,12 +183,12 @@ def main(argv: list[str] | None = None) -> int:
                      args.seconds, args.radius, student=args.student, difficulty=d, terrain_seed=args.terrain_seed,
                      tile_size=args.tile_size, overrides=args.set) for d in args.difficulty for t in args.terrains]
     (out / "metrics.json").write_text(json.dumps({"checkpoint": args.checkpoint, "protocol": vars(args), "terrains": rows}, indent=1))
-    print(f"{'terrain':16s} {'difficulty':>10s} {'success':>9s} {'falls':>6s} {'time to goal [s]':>17s} {'CoT':>6s} "
+    print(f"{'terrain':16s} {'difficulty':>10s} {'success':>9s} {'falls':>6s} {'time to goal [s]':>17s} {'speed [m/s]':>11s} {'CoT':>6s} "
           f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}  falls after contact (front shank/hind shank/thigh/none)")
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for r in rows:
         print(f"{r['terrain']:16s} {r['difficulty']:10.2f} {r['success']:4d}/{r['trials']:<4d} {r['falls']:6d} "
-              f"{fmt(r['time_to_goal_s'], '.1f'):>17s} {fmt(r['cost_of_transport'], '.2f'):>6s} "
+              f"{fmt(r['time_to_goal_s'], '.1f'):>17s} {fmt(r['approach_speed_m_s'], '.2f'):>11s} {fmt(r['cost_of_transport'], '.2f'):>6s} "
               f"{fmt(r['final_distance_m']['mean'], '.2f'):>19s} {PAPER[r['terrain']] if r['terrain'] in PAPER else '-':>17}/100  "
               + "/".join(str(r["falls_after_contact"][k]) for k in ("front_shank", "hind_shank", "thigh", "none")))
     return 0

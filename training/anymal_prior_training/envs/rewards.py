@@ -135,14 +135,25 @@ def position_tracking(s: StepData, reach_time: float = 1.0, radius: float = 2.0)
     return np.where((t.time_left < reach_time) & (dist < radius), (1.0 - dist / radius) / reach_time, 0.0)
 
 
-def heading_velocity(s: StepData, min_distance: float = 0.15) -> np.ndarray:
+def heading_velocity(s: StepData, min_distance: float = 0.15, unit_direction: float = 1.0) -> np.ndarray:
     """r_vel = min(v_cmd, <v, d / |d|>) while |d| > 0.15, else 0. The paper writes <v, d>; with d
-    the unit direction (our reading) the term is a speed toward the goal, capped by v_cmd, and does
-    not grow with the distance."""
+    the unit direction (our reading, ``unit_direction`` 1) the term is a speed toward the goal, capped
+    by v_cmd, and does not grow with the distance. ``unit_direction`` 0 is the paper as written: far
+    from the goal a slow walk already reaches the cap (v_cmd / |d|), so speed pays only near it."""
     t = _task(s, "heading_velocity")
     dist = np.linalg.norm(t.goal, axis=-1)
-    toward = np.sum(s.lin_vel[:, :2] * t.goal, -1) / np.maximum(dist, 1e-9)
+    toward = np.sum(s.lin_vel[:, :2] * t.goal, -1)
+    if unit_direction:
+        toward = toward / np.maximum(dist, 1e-9)
     return np.where(dist > min_distance, np.minimum(t.velocity_command, toward), 0.0)
+
+
+def overspeed(s: StepData) -> np.ndarray:
+    """max(|v_xy| - v_cmd, 0)^2: not in the paper, whose r_vel caps the reward at v_cmd but charges
+    nothing above it; a teacher that ignores v_cmd then walks as fast as the prior goes (1.8 m/s
+    whatever v_cmd, docs/training.md), also where a step or a box needs a slower walk."""
+    t = _task(s, "overspeed")
+    return np.clip(np.linalg.norm(s.lin_vel[:, :2], axis=-1) - t.velocity_command, 0.0, None) ** 2
 
 
 def joint_residual(s: StepData) -> np.ndarray:
@@ -172,7 +183,7 @@ def termination(s: StepData) -> np.ndarray:
 TERMS: dict[str, Callable[..., np.ndarray]] = {f.__name__: f for f in (
     lin_vel_tracking, ang_vel_tracking, joint_pos_tracking, joint_pos_fine, gravity_tracking, action_rate, collision,
     torque_limits, torques, joint_acc, feet_acc, contact_forces,
-    position_tracking, heading_velocity, joint_residual, stand_still, stand_pose, termination)}
+    position_tracking, heading_velocity, overspeed, joint_residual, stand_still, stand_pose, termination)}
 
 
 class RewardTable:
