@@ -74,9 +74,11 @@ def protocol_env(config: pathlib.Path, trials: int, settings: dict, seed: int = 
 
 
 def policy_in_env(checkpoint: pathlib.Path, config: pathlib.Path, trials: int, settings: dict, seed: int = 0,
-                  student: bool = False, overrides: list[str] = ()):
+                  student: bool = False, overrides: list[str] = (), stochastic: bool = False):
     """(environment of ``trials`` robots with ``settings``, deterministic act(obs) of the checkpoint):
-    a teacher's PPO checkpoint, or with ``student`` a distillation checkpoint on its noisy observations."""
+    a teacher's PPO checkpoint, or with ``student`` a distillation checkpoint on its noisy observations.
+    ``stochastic``: the teacher's actions drawn from its action distribution, as its training rollouts
+    draw them (torch seeded with ``seed``), to tell what its exploration noise costs."""
     env, cfg = protocol_env(config, trials, settings, seed, student, overrides)
     if student:
         from . import student as S
@@ -94,16 +96,20 @@ def policy_in_env(checkpoint: pathlib.Path, config: pathlib.Path, trials: int, s
     check_action_settings(checkpoint, cfg)
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
     runner.load(str(checkpoint), load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False})
-    return env, runner.get_inference_policy()
+    policy = runner.get_inference_policy()
+    if not stochastic:
+        return env, policy
+    torch.manual_seed(seed)
+    return env, lambda obs: policy(obs, stochastic_output=True)
 
 
 def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trials: int, distance: float,
              seconds: float, radius: float, seed: int = 0, student: bool = False, difficulty: float = 1.0,
              terrain_seed: int = DEFAULTS["terrain_seed"], tile_size: float = DEFAULTS["tile_size"],
-             overrides: list[str] = ()) -> dict:
+             overrides: list[str] = (), stochastic: bool = False) -> dict:
     env, act = policy_in_env(checkpoint, config, trials,
                              protocol(terrain, difficulty, terrain_seed, tile_size, distance, seconds), seed, student,
-                             overrides)
+                             overrides, stochastic)
     obs = env.get_observations()
     fallen = np.zeros(trials, dtype=bool)
     first_reach = np.full(trials, np.nan)
@@ -171,9 +177,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=DEFAULTS["seconds"])
     ap.add_argument("--radius", type=float, default=DEFAULTS["radius"])
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--stochastic", action="store_true",
+                    help="a teacher's actions sampled from its action noise, as in training (default: its mean action)")
     ap.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
                     help="teacher config overrides: the run's own --set that changes its actions (env.swing_fold)")
     args = ap.parse_args(argv)
+    if args.student and args.stochastic:
+        ap.error("--stochastic: a teacher's option (the student's loss is on its mean action; it has no learned noise)")
     torch.set_num_threads(args.threads)
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -181,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
         args.config = str(cfgmod.CONFIG_DIR / ("student.yaml" if args.student else "highlevel_run.yaml"))
     rows = [evaluate(pathlib.Path(args.checkpoint), pathlib.Path(args.config), t, args.trials, args.distance,
                      args.seconds, args.radius, student=args.student, difficulty=d, terrain_seed=args.terrain_seed,
-                     tile_size=args.tile_size, overrides=args.set) for d in args.difficulty for t in args.terrains]
+                     tile_size=args.tile_size, overrides=args.set, stochastic=args.stochastic)
+            for d in args.difficulty for t in args.terrains]
     (out / "metrics.json").write_text(json.dumps({"checkpoint": args.checkpoint, "protocol": vars(args), "terrains": rows}, indent=1))
     print(f"{'terrain':16s} {'difficulty':>10s} {'success':>9s} {'falls':>6s} {'time to goal [s]':>17s} {'speed [m/s]':>11s} {'CoT':>6s} "
           f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}  falls after contact (front shank/hind shank/thigh/none)")
