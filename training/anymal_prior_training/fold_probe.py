@@ -4,7 +4,10 @@ The teacher's stairs stall at the first curriculum levels (3-5 cm steps), where 
 trips: a front foot catches a step edge late in its swing and the base dives onto the step. Before
 blaming PPO, this asks whether the residuals the teacher can output change that at all: the zero
 action (the goal-steered nominal) plus a hand-written residual, on the evaluation's protocol
-(``eval_highlevel.protocol``: held-out tile, 5 m goal, 20 s), counting goals and falls.
+(``eval_highlevel.protocol``: held-out tile, 5 m goal, 20 s), counting goals and falls. The
+hand-written fold adds to the config's own nominal, ``env.swing_fold``: 0.3 rad in
+``configs/highlevel_run.yaml``, where ``--fold 0`` is the zero action of the runs trained with the
+fold and ``--fold 0.3`` folds 0.6 rad in all; ``configs/highlevel.yaml`` (fold 0) probes the bare prior.
 
 Residual patterns (``--fold`` k [rad], per leg):
   - ``swing``: ``envs.swing_fold``: while a foot carries no load, its knee folds by k and its hip
@@ -58,7 +61,9 @@ def run(config: pathlib.Path, terrain: str, difficulty: float, pattern: str, fol
             fallen |= done.numpy() & ~extras["time_outs"].numpy()
     final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
     reached = ~fallen & (final < DEFAULTS["radius"])
-    return {"terrain": terrain, "difficulty": difficulty, "pattern": pattern, "fold_rad": fold, "trials": trials,
+    # the fold is read around the config's own swing fold (env.swing_fold), as the teacher's residual is
+    return {"terrain": terrain, "difficulty": difficulty, "pattern": pattern, "fold_rad": fold,
+            "nominal_swing_fold_rad": float(e["swing_fold"]), "trials": trials,
             "success": int(reached.sum()), "falls": int(fallen.sum()),
             "final_distance_m": float(final[~fallen].mean()) if (~fallen).any() else None}
 
@@ -89,7 +94,8 @@ def main(argv: list[str] | None = None) -> int:
                         continue  # the zero action once per terrain and difficulty
                     r = run(pathlib.Path(a.config), terrain, difficulty, pattern, fold, a.trials)
                     rows.append(r)
-                    print(f"{terrain:12s} d{difficulty:<5g} {pattern:12s} fold {fold:4.2f} rad: "
+                    print(f"{terrain:12s} d{difficulty:<5g} {pattern:12s} fold {fold:4.2f} rad "
+                          f"(+ the config's swing fold {r['nominal_swing_fold_rad']:.2f}): "
                           f"{r['success']:3d} of {r['trials']} reached, {r['falls']:3d} fell, standing ones end "
                           f"{r['final_distance_m'] if r['final_distance_m'] is not None else float('nan'):.2f} m from the goal", flush=True)
     if a.out:
