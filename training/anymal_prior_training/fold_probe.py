@@ -7,7 +7,7 @@ action (the goal-steered nominal) plus a hand-written residual, on the evaluatio
 (``eval_highlevel.protocol``: held-out tile, 5 m goal, 20 s), counting goals and falls. The
 hand-written fold adds to the config's own nominal, ``env.swing_fold``: 0.3 rad in
 ``configs/highlevel_run.yaml``, where ``--fold 0`` is the zero action of the runs trained with the
-fold and ``--fold 0.3`` folds 0.6 rad in all; ``configs/highlevel.yaml`` (fold 0) probes the bare prior.
+fold and ``--fold 0.3`` folds 0.6 rad in all; ``--set env.swing_fold=0.0`` probes the bare prior.
 
 Residual patterns (``--fold`` k [rad], per leg):
   - ``swing``: ``envs.swing_fold``: while a foot carries no load, its knee folds by k and its hip
@@ -46,10 +46,11 @@ def residual_action(pattern: str, fold: float, foot_force: np.ndarray, action_sc
     return swing_fold(foot_force, fold, action_scale, legs) / residual_scale
 
 
-def run(config: pathlib.Path, terrain: str, difficulty: float, pattern: str, fold: float, trials: int) -> dict:
+def run(config: pathlib.Path, terrain: str, difficulty: float, pattern: str, fold: float, trials: int,
+        overrides: list[str] = ()) -> dict:
     settings = protocol(terrain, difficulty, DEFAULTS["terrain_seed"], DEFAULTS["tile_size"], DEFAULTS["distance"],
                         DEFAULTS["seconds"])
-    env, cfg = protocol_env(config, trials, settings)
+    env, cfg = protocol_env(config, trials, settings, overrides=overrides)
     e = cfg["env"]
     fallen = np.zeros(trials, dtype=bool)
     action = np.zeros((trials, 28), dtype=np.float32)
@@ -78,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=32)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=None, help="write the rows as JSON here")
+    ap.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE",
+                    help="config overrides, e.g. env.swing_fold=0.0 for the bare prior's nominal")
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
     base = R.foot_positions_base(R.DEFAULT_Q)
@@ -92,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
                 for fold in a.fold:
                     if fold == 0.0 and pattern != a.patterns[0]:
                         continue  # the zero action once per terrain and difficulty
-                    r = run(pathlib.Path(a.config), terrain, difficulty, pattern, fold, a.trials)
+                    r = run(pathlib.Path(a.config), terrain, difficulty, pattern, fold, a.trials, a.set)
                     rows.append(r)
                     print(f"{terrain:12s} d{difficulty:<5g} {pattern:12s} fold {fold:4.2f} rad "
                           f"(+ the config's swing fold {r['nominal_swing_fold_rad']:.2f}): "
