@@ -144,7 +144,7 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             walking = alive & np.isnan(first_reach)
             approach_path[walking] += step[walking]
             approach_time[walking] += env.dt
-            near = alive & np.isnan(first_reach) & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
+            near = walking & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
             first_reach[near] = (t + 1) * env.dt
     # the distance at the end of the goal's interval, before the environment gives a new goal
     final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)

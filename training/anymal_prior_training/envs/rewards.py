@@ -150,8 +150,8 @@ def heading_velocity(s: StepData, min_distance: float = 0.15, unit_direction: fl
 
 def overspeed(s: StepData) -> np.ndarray:
     """max(|v_xy| - v_cmd, 0)^2: not in the paper, whose r_vel caps the reward at v_cmd but charges
-    nothing above it; a teacher that ignores v_cmd then walks as fast as the prior goes (1.8 m/s
-    whatever v_cmd, docs/training.md), also where a step or a box needs a slower walk."""
+    nothing above it; a teacher that ignores v_cmd then walks as fast whatever v_cmd (1.8 m/s on
+    flat ground at every v_cmd, docs/training.md), also where a step or a box needs a slower walk."""
     t = _task(s, "overspeed")
     return np.clip(np.linalg.norm(s.lin_vel[:, :2], axis=-1) - t.velocity_command, 0.0, None) ** 2
 
