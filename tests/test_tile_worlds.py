@@ -129,6 +129,34 @@ def test_the_curriculum_lays_types_out_as_columns_of_levels():
     assert cur.mean_levels()["stairs_up"] == 4.0
 
 
+def test_free_robots_take_a_random_level_each_episode_outside_the_game():
+    from anymal_prior_training.envs.tile_worlds import free_robots
+
+    terrain = generate("curriculum", 0.5, 0)
+    cur = Curriculum(terrain.tiles, 64, start_level=0, rng=np.random.default_rng(0), random_share=0.25)
+    for k in range(len(cur.types)):  # 8 robots a type: 2 free, 6 in the game
+        assert cur.free[cur.type_of == k].sum() == 2
+    game, free = np.flatnonzero(~cur.free), np.flatnonzero(cur.free)
+    assert set(cur.level[game]) == {0}
+    seen = set()
+    for _ in range(40):  # every episode a free robot fails, yet its level is drawn from all five
+        ids = np.arange(64)
+        cur.update(ids, CurriculumOutcome(np.ones(64, bool), np.full(64, 2), np.zeros(64, np.int64)))
+        seen |= set(cur.level[free].tolist())
+        assert set(cur.level[game]) == {0}  # the game's robots fell: they stay at the bottom
+    assert seen == {0, 1, 2, 3, 4}
+    cur.update(game, CurriculumOutcome(np.zeros(len(game), bool), np.full(len(game), 2), np.full(len(game), 2)))
+    assert set(cur.level[game]) == {1} and cur.mean_levels()["boxes"] == 1.0  # the mean is the game's alone
+    assert all(len(v) == 6 for v in cur.state()["levels"].values())  # a checkpoint saves the game's levels
+    back = Curriculum(terrain.tiles, 64, start_level=0, rng=np.random.default_rng(1), random_share=0.25)
+    back.restore(cur.state())
+    assert set(back.level[~back.free]) == {1}
+    assert free_robots(np.zeros(3, np.int64), 0.9).sum() == 2  # one robot of a type stays in the game
+    assert not free_robots(np.arange(8) % 8, 0.25).any()       # 1 robot a type: round(0.25) = 0 free
+    with pytest.raises(ValueError, match="curriculum_random_share"):
+        free_robots(np.zeros(3, np.int64), 1.0)
+
+
 def test_robots_per_type_follows_shares_and_interleaves():
     from anymal_prior_training.envs.tile_worlds import robots_per_type
 

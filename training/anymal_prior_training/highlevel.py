@@ -50,7 +50,7 @@ ENV_SCHEMA = {
     "push_interval_s": Spec(float, 0.0, 3600.0), "push_max_vel": Spec(float, 0.0, 10.0),
     "min_base_height": Spec(float, 0.0, 2.0), "max_tilt": Spec(float, 0.0, 1.0),
     "nominal": Spec(str, choices=("goal_steered", "walk_forward")), "curriculum": Spec(bool),
-    "start_level": Spec(int, 0, 100), "reach_radius": Spec(float, 0.0, 10.0), "goal_margin": Spec(float, 0.0, 5.0),
+    "start_level": Spec(int, 0, 100), "curriculum_random_share": Spec(float, 0.0, 0.99), "reach_radius": Spec(float, 0.0, 10.0), "goal_margin": Spec(float, 0.0, 5.0),
     "tile_size": Spec(float, 2.0, 100.0), "worlds": Spec(str, choices=("tiles", "course")),
     "curriculum_levels": Spec(int, 1, 50), "step_height": Spec(list, 0.0, 1.0, item=float, min_len=2),
     "terrain_shares": Spec(dict), "swing_fold": Spec(float, 0.0, 1.0),

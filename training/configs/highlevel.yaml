@@ -14,6 +14,7 @@ env:
   step_height: [0.02, 0.25]    # [m] stairs at difficulty 0 and 1 (generator: 0.05): the prior alone trips on 3-5 cm steps, climbs 2 cm ones
   terrain_shares: {}          # robots per terrain type, relative (tile_worlds.robots_per_type); {}: an equal split
   start_level: 1               # robots start on levels 0..start_level
+  curriculum_random_share: 0.0  # of each type's robots outside the game, on a level drawn from all levels each episode (tile_worlds.Curriculum); not in the paper
   difficulty: 0.5              # of every tile, where the course has one difficulty (a single tile, mixed)
   seed: 0
   prior: training/artifacts/lowlevel   # the frozen low-level export (manifest, ONNX, weights-only checkpoint)

@@ -18,6 +18,7 @@ env:
   step_height: [0.02, 0.25]    # [m] stairs at difficulty 0 and 1 (generator: 0.05): the prior alone trips on 3-5 cm steps, climbs 2 cm ones
   terrain_shares: {flat: 0.5, stairs_up: 2, stairs_down: 2, slope_up: 1, slope_down: 1, boxes: 1.5, boxes_obstacles: 1.5, obstacles: 1}  # robots per terrain type, relative (tile_worlds.robots_per_type; {}: an equal split): 6 on flat, 24 on each stairs type
   start_level: 1               # robots start on levels 0..start_level
+  curriculum_random_share: 0.0  # of each type's robots outside the game, on a level drawn from all levels each episode (tile_worlds.Curriculum); not in the paper
   difficulty: 0.5              # of every tile, where the course has one difficulty (a single tile, mixed)
   seed: 0
   prior: training/artifacts/lowlevel   # the frozen low-level export (manifest, ONNX, weights-only checkpoint)

@@ -139,7 +139,8 @@ class HighLevelEnv(VecEnv):
             raise ConfigError(f"the prior has {prior.channels} latent channels; the high-level action holds {LATENT_SIZE // 4}")
         self.terrain = generate(e["terrain"], e["difficulty"], e["seed"], self.terrain_params)
         self.worlds = TileWorlds(self.terrain, self.timing, self.actuation, e["nthread"], separate=e["worlds"] == "tiles")
-        self.curriculum = Curriculum(self.terrain.tiles, n, e["start_level"], self.rng, e["terrain_shares"]) \
+        self.curriculum = Curriculum(self.terrain.tiles, n, e["start_level"], self.rng, e["terrain_shares"],
+                                     e["curriculum_random_share"]) \
             if e["curriculum"] else None
         self.tile_of = self.curriculum.world(np.arange(n)) if self.curriculum else self.rng.integers(0, len(self.worlds.tiles), n)
         self.backend = backend or TileWorldBackend(self.worlds.models, self.worlds.world_of_tile[self.tile_of], e["nthread"],

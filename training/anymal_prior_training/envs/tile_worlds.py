@@ -13,7 +13,10 @@ the crop's), and the sparse cone from one Embree scene holding every world moved
 The curriculum follows legged_gym's game: each terrain type is a column of levels (the course's
 difficulties, easiest first); a robot keeps its type, starts on a low level, moves up after an
 episode in which it reached every goal it was given, down after a fall or an episode in which it
-reached none, and a robot that solves the top level goes to a random level.
+reached none, and a robot that solves the top level goes to a random level. A share of each type's
+robots (``random_share``) can stand outside the game: each of their episodes is on a level drawn
+afresh from all levels, so some samples always come from the hard levels the evaluation is on, which
+the game's robots rarely reach.
 """
 
 from __future__ import annotations
@@ -83,7 +86,7 @@ class Curriculum:
     """Terrain types as columns of levels over ``TileWorlds``' tiles (``Tile.name`` and difficulty)."""
 
     def __init__(self, tiles, num_envs: int, start_level: int, rng: np.random.Generator,
-                 shares: dict[str, float] | None = None):
+                 shares: dict[str, float] | None = None, random_share: float = 0.0):
         self.types = sorted({t.name for t in tiles}, key=[t.name for t in tiles].index)
         self.columns = [sorted((i for i, t in enumerate(tiles) if t.name == name), key=lambda i: tiles[i].difficulty)
                         for name in self.types]
@@ -93,6 +96,8 @@ class Curriculum:
         self.type_of = robots_per_type(self.types, num_envs, shares)  # a robot keeps its terrain type
         self.level = rng.integers(0, min(start_level, self.num_levels - 1) + 1, num_envs)
         self.rng = rng
+        self.free = free_robots(self.type_of, random_share)  # robots outside the game: a random level each episode
+        self.level[self.free] = rng.integers(0, self.num_levels, int(self.free.sum()))
 
     @property
     def top(self) -> int:
@@ -105,12 +110,14 @@ class Curriculum:
 
     def update(self, ids: np.ndarray, outcome: CurriculumOutcome) -> None:
         self.level[ids] = next_levels(self.level[ids], outcome, self.top, self.rng)
+        free = ids[self.free[ids]]
+        self.level[free] = self.rng.integers(0, self.num_levels, len(free))
 
     def state(self) -> dict:
-        """The levels by terrain type, for a checkpoint: a resumed run goes on where this one stood
-        instead of climbing from levels 0..start_level again (10-15 minutes of a run here)."""
+        """The game's levels by terrain type, for a checkpoint: a resumed run goes on where this one
+        stood instead of climbing from levels 0..start_level again (10-15 minutes of a run here)."""
         return {"num_levels": self.num_levels,
-                "levels": {name: self.level[self.type_of == k].tolist() for k, name in enumerate(self.types)}}
+                "levels": {name: self.level[(self.type_of == k) & ~self.free].tolist() for k, name in enumerate(self.types)}}
 
     def restore(self, state: dict) -> list[str]:
         """Levels from ``state()`` of an earlier run: each robot of a type takes a saved level of that
@@ -127,7 +134,9 @@ class Curriculum:
                 continue
             if saved.ndim != 1 or not np.isfinite(saved).all() or saved.min() < 0 or saved.max() > old_top:
                 raise ValueError(f"curriculum state: levels of {name!r} must lie in 0..{old_top}, got {saved.tolist()!r:.200}")
-            ids = np.flatnonzero(self.type_of == k)
+            ids = np.flatnonzero((self.type_of == k) & ~self.free)
+            if len(ids) == 0:
+                continue
             picked = saved if len(saved) == len(ids) else self.rng.choice(saved, len(ids))
             scaled = picked * (self.top / old_top) if old_top > 0 else np.zeros(len(ids))
             self.level[ids] = np.clip(np.rint(scaled), 0, self.top).astype(np.int64)
@@ -135,8 +144,23 @@ class Curriculum:
         return restored
 
     def mean_levels(self) -> dict[str, float]:
-        return {name: float(self.level[self.type_of == k].mean()) for k, name in enumerate(self.types)
-                if (self.type_of == k).any()}
+        """The game's mean level by type (the free robots' levels are drawn, not earned)."""
+        return {name: float(self.level[(self.type_of == k) & ~self.free].mean()) for k, name in enumerate(self.types)
+                if ((self.type_of == k) & ~self.free).any()}
+
+
+def free_robots(type_of: np.ndarray, share: float) -> np.ndarray:
+    """Which robots [N] bool stand outside the game: ``round(share x n)`` of each type's n robots,
+    at least one left in the game where a type has any, spread over the type's robots."""
+    if not 0.0 <= share < 1.0:
+        raise ConfigError(f"env.curriculum_random_share: expected a share in [0, 1), got {share!r}")
+    free = np.zeros(len(type_of), dtype=bool)
+    for k in np.unique(type_of):
+        ids = np.flatnonzero(type_of == k)
+        m = min(int(round(share * len(ids))), len(ids) - 1)
+        if m > 0:
+            free[ids[np.linspace(0, len(ids) - 1, m).round().astype(np.int64)]] = True
+    return free
 
 
 def robots_per_type(types: list[str], num_envs: int, shares: dict[str, float] | None) -> np.ndarray:
