@@ -148,15 +148,26 @@ def action_settings(cfg: dict) -> dict:
     return {k: cfg["env"][k] for k in ACTION_SETTINGS}
 
 
-def check_action_settings(checkpoint: str | pathlib.Path, cfg: dict) -> None:
-    """Refuses a config whose action settings differ from those the checkpoint trained with: its
-    actions would silently mean something else (another nominal, another fold)."""
+# the units of the action: a resumed run may not change them (action_units converts a checkpoint)
+UNIT_SETTINGS = ("residual_scale", "latent_phase_scale")
+
+
+def changed_action_settings(checkpoint: str | pathlib.Path, cfg: dict) -> dict:
+    """``{key: (recorded, config's)}`` for each action setting the config runs otherwise."""
     infos = load_checkpoint(checkpoint).get("infos") or {}
     recorded = infos.get("action", UNRECORDED) if isinstance(infos, dict) else UNRECORDED
-    for key, value in recorded.items():
-        if key in ACTION_SETTINGS and cfg["env"][key] != value:
+    return {k: (v, cfg["env"][k]) for k, v in recorded.items() if k in ACTION_SETTINGS and cfg["env"][k] != v}
+
+
+def check_action_settings(checkpoint: str | pathlib.Path, cfg: dict, keys: tuple[str, ...] = ACTION_SETTINGS) -> None:
+    """Refuses a config whose action settings (of ``keys``) differ from those the checkpoint trained
+    with: its actions would silently mean something else (another nominal, another fold, other units)."""
+    for key, (value, now) in changed_action_settings(checkpoint, cfg).items():
+        if key in keys:
             raise ConfigError(f"{checkpoint} was trained with env.{key}={value!r}; the config has "
-                              f"{cfg['env'][key]!r} (pass --set env.{key}={value})")
+                              f"{now!r} (pass --set env.{key}={value}"
+                              + ("; python -m anymal_prior_training.action_units converts a checkpoint's residual units)"
+                                 if key == "residual_scale" else ")"))
 
 
 def keep_run_state(runner, env: HighLevelEnv) -> None:
@@ -224,6 +235,9 @@ def main(argv: list[str] | None = None) -> int:
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=str(out), device="cpu")
     keep_run_state(runner, env)
     if args.resume:
+        check_action_settings(args.resume, cfg, UNIT_SETTINGS)
+        for key, (was, now) in changed_action_settings(args.resume, cfg).items():  # a run's deliberate change (a fold)
+            print(f"note: {args.resume} was trained with env.{key}={was!r}; this run trains with {now!r}")
         resume(runner, args.resume)
         types = restore_curriculum(env, args.resume)
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
