@@ -8,7 +8,11 @@ noise, and Adam moves every output by about the same amount per step. The latent
 means (``tests/benchmarks/ppo_update_kl.py``) and the residual means, in radians, barely move. With
 ``residual_scale`` k times larger and the residual rows of the actor's output layer, and their noise
 std, divided by k, the same policy (the same mean and noise in radians) is expressed in units in
-which its residual noise is 1/k as large: each step moves the residual means k times as many radians.
+which its residual noise is 1/k as large and the output layer's own steps move the residual means k
+times as many radians. Measured (``tests/benchmarks/ppo_update_kl.py`` on s29c's iteration 16125,
+``tests/benchmarks/results/ppo_update_kl.txt``): k = 4 moved them 1.2x as far in one update (0.0016
+against 0.0013 rad RMS), and the latents still took 92 % of the KL: most of the residuals' motion comes
+through the hidden layers, which the new units leave as they were.
 
 The checkpoint's recorded action settings (``highlevel.action_settings``) take the new scale, so
 what evaluates, exports, distils or resumes it must run ``--set env.residual_scale=<new>``.
