@@ -15,6 +15,8 @@ Residual patterns (``--fold`` k [rad], per leg):
     this is a policy in its class.
   - ``always``: the same fold on every leg all the time (a lower, shorter-legged stance).
   - ``front_swing``: ``swing`` on the front legs only.
+``--reach`` r [rad] adds, on the same legs at the same times, a hip turn of r that swings the foot
+forward (``reach_direction``): a lift and a longer stride, what a step up takes.
 
     python -m anymal_prior_training.fold_probe --terrains stairs_up stairs_down --difficulty 0.1 0.25 --fold 0 0.15 0.3
 """
@@ -31,23 +33,40 @@ import torch
 from anymal_prior_sim import robot as R
 
 from . import config as cfgmod
-from .envs.swing_fold import fold_direction, swing_fold
+from .envs.swing_fold import UNLOADED_N, fold_direction, swing_fold
 from .eval_highlevel import DEFAULTS, protocol, protocol_env
 
 PATTERNS = ("swing", "always", "front_swing")
 
 
+def reach_direction() -> np.ndarray:
+    """[4, 12] per leg: the hip (HFE) turn, one radian, that moves that leg's foot forward from the
+    default pose (its sign by forward kinematics)."""
+    out = np.zeros((len(R.LEG_NAMES), len(R.JOINT_NAMES)))
+    base = R.foot_positions_base(R.DEFAULT_Q)
+    for k, leg in enumerate(R.LEG_NAMES):
+        i = R.JOINT_NAMES.index(f"{leg}_HFE")
+        q = R.DEFAULT_Q.copy()
+        q[i] += 0.1
+        out[k, i] = np.sign(R.foot_positions_base(q)[k, 0] - base[k, 0])
+    return out
+
+
 def residual_action(pattern: str, fold: float, foot_force: np.ndarray, action_scale: float,
-                    residual_scale: float) -> np.ndarray:
+                    residual_scale: float, reach: float = 0.0) -> np.ndarray:
     """[N, 12] residual action (the teacher's units) for ``pattern`` given foot forces [N, 4]."""
     if pattern == "always":
         foot_force = np.zeros_like(foot_force)  # every foot counts as unloaded
     legs = np.array([leg.endswith("F") for leg in R.LEG_NAMES], float) if pattern == "front_swing" else None
-    return swing_fold(foot_force, fold, action_scale, legs) / residual_scale
+    res = swing_fold(foot_force, fold, action_scale, legs)
+    if reach:
+        gate = (np.asarray(foot_force) < UNLOADED_N).astype(float) * (1.0 if legs is None else legs)
+        res = res + (gate @ reach_direction()) * (reach / action_scale)
+    return res / residual_scale
 
 
 def run(config: pathlib.Path, terrain: str, difficulty: float, pattern: str, fold: float, trials: int,
-        overrides: list[str] = ()) -> dict:
+        overrides: list[str] = (), reach: float = 0.0) -> dict:
     settings = protocol(terrain, difficulty, DEFAULTS["terrain_seed"], DEFAULTS["tile_size"], DEFAULTS["distance"],
                         DEFAULTS["seconds"])
     env, cfg = protocol_env(config, trials, settings, overrides=overrides)
@@ -57,13 +76,13 @@ def run(config: pathlib.Path, terrain: str, difficulty: float, pattern: str, fol
     with torch.no_grad():
         for _ in range(int(round(DEFAULTS["seconds"] / env.dt)) - 1):
             action[:, 16:] = residual_action(pattern, fold, env.state["foot_force"], R.Actuation().action_scale,
-                                               e["residual_scale"])
+                                               e["residual_scale"], reach)
             _, _, done, extras = env.step(torch.from_numpy(action))
             fallen |= done.numpy() & ~extras["time_outs"].numpy()
     final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
     reached = ~fallen & (final < DEFAULTS["radius"])
     # the fold is read around the config's own swing fold (env.swing_fold), as the teacher's residual is
-    return {"terrain": terrain, "difficulty": difficulty, "pattern": pattern, "fold_rad": fold,
+    return {"terrain": terrain, "difficulty": difficulty, "pattern": pattern, "fold_rad": fold, "reach_rad": reach,
             "nominal_swing_fold_rad": float(e["swing_fold"]), "trials": trials,
             "success": int(reached.sum()), "falls": int(fallen.sum()),
             "final_distance_m": float(final[~fallen].mean()) if (~fallen).any() else None}
@@ -76,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--difficulty", type=float, nargs="+", default=[0.1, 0.25])
     ap.add_argument("--patterns", nargs="+", choices=PATTERNS, default=["swing"])
     ap.add_argument("--fold", type=float, nargs="+", default=[0.0, 0.15, 0.3])
+    ap.add_argument("--reach", type=float, nargs="+", default=[0.0], help="[rad] hip turns that swing the foot forward, with each fold")
     ap.add_argument("--trials", type=int, default=32)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=None, help="write the rows as JSON here")
@@ -92,12 +112,12 @@ def main(argv: list[str] | None = None) -> int:
     for terrain in a.terrains:
         for difficulty in a.difficulty:
             for pattern in a.patterns:
-                for fold in a.fold:
-                    if fold == 0.0 and pattern != a.patterns[0]:
+                for fold, reach in ((f, r) for f in a.fold for r in a.reach):
+                    if fold == 0.0 and reach == 0.0 and pattern != a.patterns[0]:
                         continue  # the zero action once per terrain and difficulty
-                    r = run(pathlib.Path(a.config), terrain, difficulty, pattern, fold, a.trials, a.set)
+                    r = run(pathlib.Path(a.config), terrain, difficulty, pattern, fold, a.trials, a.set, reach)
                     rows.append(r)
-                    print(f"{terrain:12s} d{difficulty:<5g} {pattern:12s} fold {fold:4.2f} rad "
+                    print(f"{terrain:12s} d{difficulty:<5g} {pattern:12s} fold {fold:4.2f} rad reach {reach:4.2f} rad "
                           f"(+ the config's swing fold {r['nominal_swing_fold_rad']:.2f}): "
                           f"{r['success']:3d} of {r['trials']} reached, {r['falls']:3d} fell, standing ones end "
                           f"{r['final_distance_m'] if r['final_distance_m'] is not None else float('nan'):.2f} m from the goal", flush=True)
