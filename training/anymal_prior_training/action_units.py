@@ -79,10 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     out = pathlib.Path(args.out)
     if out.resolve() == pathlib.Path(args.checkpoint).resolve():
         raise SystemExit("--out must not be the input checkpoint")
-    ck = rescale_residual(load_checkpoint(args.checkpoint, ("actor_state_dict", "critic_state_dict")), args.residual_scale)
+    src = load_checkpoint(args.checkpoint, ("actor_state_dict", "critic_state_dict"))
+    ck = rescale_residual(src, args.residual_scale)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save(ck, out)
-    old = load_checkpoint(args.checkpoint)["infos"]["action"]["residual_scale"]
+    old = src["infos"]["action"]["residual_scale"]
     print(f"{out}: residual_scale {old} -> {args.residual_scale} (resume, evaluate and export it with "
           f"--set env.residual_scale={args.residual_scale})")
     return 0

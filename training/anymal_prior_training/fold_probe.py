@@ -24,6 +24,7 @@ forward (``reach_direction``): a lift and a longer stride, what a step up takes.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import pathlib
 
@@ -33,12 +34,13 @@ import torch
 from anymal_prior_sim import robot as R
 
 from . import config as cfgmod
-from .envs.swing_fold import UNLOADED_N, fold_direction, swing_fold
+from .envs.swing_fold import fold_direction, swing_fold, unloaded
 from .eval_highlevel import DEFAULTS, protocol, protocol_env
 
 PATTERNS = ("swing", "always", "front_swing")
 
 
+@functools.cache
 def reach_direction() -> np.ndarray:
     """[4, 12] per leg: the hip (HFE) turn, one radian, that moves that leg's foot forward from the
     default pose (its sign by forward kinematics)."""
@@ -49,6 +51,7 @@ def reach_direction() -> np.ndarray:
         q = R.DEFAULT_Q.copy()
         q[i] += 0.1
         out[k, i] = np.sign(R.foot_positions_base(q)[k, 0] - base[k, 0])
+    out.flags.writeable = False  # cached: one array for every call
     return out
 
 
@@ -60,8 +63,7 @@ def residual_action(pattern: str, fold: float, foot_force: np.ndarray, action_sc
     legs = np.array([leg.endswith("F") for leg in R.LEG_NAMES], float) if pattern == "front_swing" else None
     res = swing_fold(foot_force, fold, action_scale, legs)
     if reach:
-        gate = (np.asarray(foot_force) < UNLOADED_N).astype(float) * (1.0 if legs is None else legs)
-        res = res + (gate @ reach_direction()) * (reach / action_scale)
+        res = res + (unloaded(foot_force, legs) @ reach_direction()) * (reach / action_scale)
     return res / residual_scale
 
 

@@ -159,15 +159,18 @@ def changed_action_settings(checkpoint: str | pathlib.Path, cfg: dict) -> dict:
     return {k: (v, cfg["env"][k]) for k, v in recorded.items() if k in ACTION_SETTINGS and cfg["env"][k] != v}
 
 
-def check_action_settings(checkpoint: str | pathlib.Path, cfg: dict, keys: tuple[str, ...] = ACTION_SETTINGS) -> None:
+def check_action_settings(checkpoint: str | pathlib.Path, cfg: dict, keys: tuple[str, ...] = ACTION_SETTINGS) -> dict:
     """Refuses a config whose action settings (of ``keys``) differ from those the checkpoint trained
-    with: its actions would silently mean something else (another nominal, another fold, other units)."""
-    for key, (value, now) in changed_action_settings(checkpoint, cfg).items():
+    with: its actions would silently mean something else (another nominal, another fold, other units).
+    Returns the other changed settings (``changed_action_settings``), which it lets through."""
+    changed = changed_action_settings(checkpoint, cfg)
+    for key, (value, now) in changed.items():
         if key in keys:
             raise ConfigError(f"{checkpoint} was trained with env.{key}={value!r}; the config has "
                               f"{now!r} (pass --set env.{key}={value}"
                               + ("; python -m anymal_prior_training.action_units converts a checkpoint's residual units)"
                                  if key == "residual_scale" else ")"))
+    return changed
 
 
 def keep_run_state(runner, env: HighLevelEnv) -> None:
@@ -235,8 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=str(out), device="cpu")
     keep_run_state(runner, env)
     if args.resume:
-        check_action_settings(args.resume, cfg, UNIT_SETTINGS)
-        for key, (was, now) in changed_action_settings(args.resume, cfg).items():  # a run's deliberate change (a fold)
+        for key, (was, now) in check_action_settings(args.resume, cfg, UNIT_SETTINGS).items():  # a run's deliberate change (a fold)
             print(f"note: {args.resume} was trained with env.{key}={was!r}; this run trains with {now!r}")
         resume(runner, args.resume)
         types = restore_curriculum(env, args.resume)

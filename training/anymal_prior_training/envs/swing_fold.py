@@ -49,7 +49,10 @@ def swing_fold(foot_force: np.ndarray, fold_rad: float, action_scale: float, leg
     """[N, 12] residual in the prior's action units: ``fold_rad`` of fold on each leg whose foot
     carries less than ``UNLOADED_N`` (foot forces [N, 4], ``LEG_NAMES`` order), zero on loaded legs;
     ``legs`` [4] (1/0) limits it to some legs."""
+    return (unloaded(foot_force, legs) @ _FOLD_BY_LEG) * (fold_rad / action_scale)
+
+
+def unloaded(foot_force: np.ndarray, legs: np.ndarray | None = None) -> np.ndarray:
+    """[N, 4] 1 where a foot carries less than ``UNLOADED_N`` (and its leg is among ``legs``), else 0."""
     gate = (np.asarray(foot_force) < UNLOADED_N).astype(float)
-    if legs is not None:
-        gate = gate * legs
-    return (gate @ _FOLD_BY_LEG) * (fold_rad / action_scale)
+    return gate if legs is None else gate * legs

@@ -103,6 +103,10 @@ class Curriculum:
     def top(self) -> int:
         return self.num_levels - 1
 
+    def in_game(self, k: int) -> np.ndarray:
+        """[N] bool: the robots of type ``k`` whose levels the game moves (not ``free``)."""
+        return (self.type_of == k) & ~self.free
+
     def world(self, ids: np.ndarray) -> np.ndarray:
         """The tile of each robot's type and level."""
         grid = np.array(self.columns)  # [types, levels] -> tile index
@@ -117,7 +121,7 @@ class Curriculum:
         """The game's levels by terrain type, for a checkpoint: a resumed run goes on where this one
         stood instead of climbing from levels 0..start_level again (10-15 minutes of a run here)."""
         return {"num_levels": self.num_levels,
-                "levels": {name: self.level[(self.type_of == k) & ~self.free].tolist() for k, name in enumerate(self.types)}}
+                "levels": {name: self.level[self.in_game(k)].tolist() for k, name in enumerate(self.types)}}
 
     def restore(self, state: dict) -> list[str]:
         """Levels from ``state()`` of an earlier run: each robot of a type takes a saved level of that
@@ -134,7 +138,7 @@ class Curriculum:
                 continue
             if saved.ndim != 1 or not np.isfinite(saved).all() or saved.min() < 0 or saved.max() > old_top:
                 raise ValueError(f"curriculum state: levels of {name!r} must lie in 0..{old_top}, got {saved.tolist()!r:.200}")
-            ids = np.flatnonzero((self.type_of == k) & ~self.free)
+            ids = np.flatnonzero(self.in_game(k))
             if len(ids) == 0:
                 continue
             picked = saved if len(saved) == len(ids) else self.rng.choice(saved, len(ids))
@@ -145,8 +149,8 @@ class Curriculum:
 
     def mean_levels(self) -> dict[str, float]:
         """The game's mean level by type (the free robots' levels are drawn, not earned)."""
-        return {name: float(self.level[(self.type_of == k) & ~self.free].mean()) for k, name in enumerate(self.types)
-                if ((self.type_of == k) & ~self.free).any()}
+        return {name: float(self.level[self.in_game(k)].mean()) for k, name in enumerate(self.types)
+                if self.in_game(k).any()}
 
 
 def free_robots(type_of: np.ndarray, share: float) -> np.ndarray:
