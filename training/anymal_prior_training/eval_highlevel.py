@@ -16,7 +16,10 @@ for ``--seconds``, nominal friction and payload, no pushes; the policy acts dete
 mean). A trial succeeds if the robot has not fallen and ends within ``--radius`` of the goal (the
 paper gives no radius; 0.5 m is ours). Also measured: the time to first come within the radius, and
 the cost of transport (sum |tau qdot| dt over m g times the path walked) of the trials that did not
-fall. Writes ``metrics.json`` and prints the table beside the paper's.
+fall; what ended each fall (the base too low, tilted or touching); and the trials that stood short,
+neither fallen nor at the goal with the base within ``STALL_M`` of where it ended for the last
+``STALL_S``, with their heading's error to the goal's direction (a robot stuck sideways on stairs
+reads about 90 deg). Writes ``metrics.json`` and prints the table beside the paper's.
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "
          "obstacles": 90}
 
 
+# a trial that ends within STALL_M [m] of everywhere its base was over the last STALL_S [s] stood short
+STALL_S, STALL_M = 5.0, 0.25
 # The protocol's numbers (module docstring); the command's defaults and every other evaluation read these.
 DEFAULTS = {"difficulty": 1.0, "terrain_seed": 1000, "tile_size": 12.0, "trials": 100, "distance": 5.0, "seconds": 20.0,
             "radius": 0.5}
@@ -122,6 +127,9 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
     window = int(round(1.0 / env.dt))
     recent = np.zeros((window, trials, 3), dtype=bool)
     before_fall = {"front_shank": 0, "hind_shank": 0, "thigh": 0, "none": 0}
+    causes = {"low": 0, "tilt": 0, "base_contact": 0}
+    # planar positions over the last STALL_S seconds: who stands short of the goal at the end
+    history = np.repeat(env.state["qpos"][None, :, :2], int(round(STALL_S / env.dt)), 0)
     front = np.array([leg.endswith("F") for leg in R.LEG_NAMES])
     with torch.no_grad():
         for t in range(steps - 1):
@@ -130,6 +138,8 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             recent[t % window] = np.stack([sh[:, front].any(1), sh[:, ~front].any(1), th.any(1)], -1)
             obs, _, done, extras = env.step(act(obs))
             fell_now = done.numpy() & ~extras["time_outs"].numpy() & ~fallen
+            for key in causes:
+                causes[key] += int((extras["fall_causes"][key] & fell_now).sum())
             for i in np.flatnonzero(fell_now):  # the state is the reset robot's now: the window ends a step before
                 seen = recent[:, i].any(0)
                 for key, hit in zip(("front_shank", "hind_shank", "thigh"), seen):
@@ -146,9 +156,14 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             approach_time[walking] += env.dt
             near = walking & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
             first_reach[near] = (t + 1) * env.dt
+            history[t % len(history)] = s["qpos"][:, :2]
     # the distance at the end of the goal's interval, before the environment gives a new goal
     final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
     reached = ~fallen & (final < radius)
+    xy = env.state["qpos"][:, :2]
+    standing = ~fallen & ~reached & (np.linalg.norm(history - xy, axis=-1).max(0) < STALL_M)
+    to_goal = np.arctan2(env.goal[:, 1] - xy[:, 1], env.goal[:, 0] - xy[:, 0])
+    heading_error = np.abs(np.degrees(np.angle(np.exp(1j * (to_goal - R.yaw_from_quat_wxyz(env.state["qpos"][:, 3:7]))))))
     cot = energy / np.maximum(mass * 9.8 * path, 1e-9)
     mean = lambda v: float(np.mean(v)) if len(v) else None  # noqa: E731
     return {"terrain": terrain, "difficulty": difficulty, "trials": trials, "success": int(reached.sum()),
@@ -158,7 +173,13 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             # mean planar speed on the way to the goal, fallen robots' included (until they fell)
             "approach_speed_m_s": mean(approach_path[approach_time > 0] / approach_time[approach_time > 0]),
             # falls with that leg contact in the second before them (a fall may count under several; "none": no leg contact)
-            "falls_after_contact": before_fall}
+            "falls_after_contact": before_fall,
+            # what ended the falls (the termination's three causes; a fall may count under several)
+            "fall_causes": causes,
+            # trials neither fallen nor at the goal whose base stayed within STALL_M of where it ended
+            # for the last STALL_S: stopped short; and how far their heading was off the goal's direction
+            "standing_short": int(standing.sum()), "standing_short_distance_m": mean(final[standing]),
+            "standing_short_heading_error_deg": mean(heading_error[standing])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -195,13 +216,16 @@ def main(argv: list[str] | None = None) -> int:
             for d in args.difficulty for t in args.terrains]
     (out / "metrics.json").write_text(json.dumps({"checkpoint": args.checkpoint, "protocol": vars(args), "terrains": rows}, indent=1))
     print(f"{'terrain':16s} {'difficulty':>10s} {'success':>9s} {'falls':>6s} {'time to goal [s]':>17s} {'speed [m/s]':>11s} {'CoT':>6s} "
-          f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}  falls after contact (front shank/hind shank/thigh/none)")
+          f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}  falls after contact (front shank/hind shank/thigh/none)"
+          "  fall causes (low/tilt/base contact)  standing short (heading error [deg])")
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for r in rows:
         print(f"{r['terrain']:16s} {r['difficulty']:10.2f} {r['success']:4d}/{r['trials']:<4d} {r['falls']:6d} "
               f"{fmt(r['time_to_goal_s'], '.1f'):>17s} {fmt(r['approach_speed_m_s'], '.2f'):>11s} {fmt(r['cost_of_transport'], '.2f'):>6s} "
               f"{fmt(r['final_distance_m']['mean'], '.2f'):>19s} {PAPER[r['terrain']] if r['terrain'] in PAPER else '-':>17}/100  "
-              + "/".join(str(r["falls_after_contact"][k]) for k in ("front_shank", "hind_shank", "thigh", "none")))
+              + f"{'/'.join(str(r['falls_after_contact'][k]) for k in ('front_shank', 'hind_shank', 'thigh', 'none')):>56s}  "
+              + f"{'/'.join(str(r['fall_causes'][k]) for k in ('low', 'tilt', 'base_contact')):>35s}  "
+              + f"{r['standing_short']} ({fmt(r['standing_short_heading_error_deg'], '.0f')})")
     return 0
 
 

@@ -240,7 +240,9 @@ class HighLevelEnv(VecEnv):
         self.last_joint_vel, self.last_foot_pos, self.last_foot_vel = s["joint_vel"].copy(), s["foot_pos"].copy(), foot_vel
         done = fell | time_out
         extras: dict = {"time_outs": torch.from_numpy(time_out), "log": {},
-                        "latent_command": torch.from_numpy(self.command.astype(np.float32))}
+                        "latent_command": torch.from_numpy(self.command.astype(np.float32)),
+                        # per robot, what ended a fall this step (several may): the evaluation counts them
+                        "fall_causes": {"low": low & fell, "tilt": tilted & fell, "base_contact": s["base_contact"] & fell}}
         ended = np.flatnonzero(~fell & (steps - self.goal_start >= self.goal_steps))  # goals whose interval is over
         if len(ended):
             reached = np.linalg.norm(goal_b[ended], axis=-1) < e["reach_radius"]
