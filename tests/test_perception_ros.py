@@ -38,9 +38,13 @@ def running():
             probe.spin_for(0.02)
             if scans and scans[-1].valid:
                 break
-        drv.step(60)
-        probe.spin_until(lambda: scans and to_seconds(scans[-1].header.stamp) >= drv.last_time() - 1e-9, 10.0,
-                         "the foot scan of the last state")
+        # one state at a time, each waiting for its foot scan: stepped 60 at once, a slow machine's perception
+        # falls max_age_s behind and pairs some joint states with a neighbouring odometry (its documented
+        # fallback, not what these tests compare)
+        for _ in range(60):
+            drv.step(1)
+            probe.spin_until(lambda: scans and to_seconds(scans[-1].header.stamp) >= drv.last_time() - 1e-9, 10.0,
+                             "the foot scan of the last state")
         probe.spin_until(lambda: to_seconds(drv.odom[-1].header.stamp) >= drv.last_time() - 1e-9, 10.0,
                          "the odometry of the last state")
         yield drv, scans, sparse
