@@ -154,6 +154,12 @@ def test_bad_inputs_give_invalid_outputs_not_crashes(perception_alone):
     s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js), ("js", later)],
                       "a scan with stale odometry")
     assert not s.valid and "odometry" in s.status
+    # its own odometry lost, a neighbouring one within max_age_s: the pose of another time, not a valid scan
+    js, od, em = _inputs(3.5, odom_t=3.44)
+    later, _, _ = _inputs(3.81)
+    s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js), ("js", later)],
+                      "a scan whose nearest odometry is 60 ms away")
+    assert not s.valid and "pair_tolerance_s" in s.status and "60 ms" in s.status
 
     js, od, em = _inputs(4.0, map_frame="map")
     s = _send_and_get(probe, pubs, scans, [("map", em), ("odom", od), ("js", js)], "a scan with a map in the wrong frame")

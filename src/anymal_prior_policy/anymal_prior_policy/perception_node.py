@@ -7,7 +7,9 @@ later (topics may arrive in either order, and a busy executor may take several j
 before the odometry between them) and go with the odometry nearest to them; with
 ``terrain_source: lidar`` clouds likewise wait for their odometry before they are mapped. An input
 whose odometry has not come once a newer joint state is more than ``max_age_s`` ahead (or 20 are
-waiting) goes with the nearest there is, and the age check decides. Faulty inputs give a
+waiting) goes with the nearest there is, and only an odometry within ``pair_tolerance_s`` of its
+stamp makes a valid output: a foot scan from the pose of another time would put the feet where they
+were not (1.2 cm a period at 0.6 m/s), and nothing downstream could tell. Faulty inputs give a
 throttled warning and an output with ``valid: false`` and the reason in ``status``; never a
 crash, never a NaN.
 
@@ -52,6 +54,7 @@ SCHEMA: dict[str, Spec] = {
     "terrain_source": Spec(str, choices=("elevation_map", "lidar")),
     "publish_every": Spec(int, 1, 1000),
     "max_age_s": Spec(float, 0.0, 60.0),
+    "pair_tolerance_s": Spec(float, 0.0, 1.0),
     "max_unknown_fraction": Spec(float, 0.0, 1.0),
     "ring_radii": Spec(list, 0.01, 2.0, item=float, min_len=1),
     "ring_counts": Spec(list, 1, 256, item=int, min_len=1),
@@ -132,9 +135,15 @@ class Perception(Node):
         self.odoms.add(to_seconds(msg.header.stamp), msg)
         self._flush()
 
-    def _nearest_odom(self, t: float) -> Odometry | None:
+    def _odom_of(self, t: float, what: str) -> tuple[Odometry | None, str]:
+        """The odometry of time ``t`` (the nearest, within ``pair_tolerance_s``), or (None, problem)."""
         near = self.odoms.nearest(t)
-        return None if near is None else near[1]
+        if near is None or abs(t - near[0]) > self.p["max_age_s"]:
+            return None, f"no odometry within max_age_s of {what}"
+        if abs(t - near[0]) > self.p["pair_tolerance_s"]:
+            return None, (f"no odometry of {what}'s time: the nearest is {abs(t - near[0]) * 1e3:.0f} ms away "
+                          f"(pair_tolerance_s {self.p['pair_tolerance_s']:g})")
+        return near[1], ""
 
     def _flush(self, release_before: float = -np.inf) -> None:
         """Map the clouds, then process the joint states, that the newest odometry has caught up with;
@@ -189,9 +198,9 @@ class Perception(Node):
             self._flush(release_before=t - self.p["max_age_s"])
 
     def _map_cloud(self, t: float, pts: np.ndarray, cloud_stamp) -> None:
-        od = self._nearest_odom(t)
-        if od is None or abs(to_seconds(od.header.stamp) - t) > self.p["max_age_s"]:
-            self.warn("warning", "not mapping a cloud without odometry within max_age_s of it")
+        od, problem = self._odom_of(t, "the cloud")
+        if od is None:
+            self.warn("warning", f"not mapping a cloud: {problem}")
             return
         pos, quat = pose_of(od)
         rot = R.quat_wxyz_to_matrix(quat)
@@ -243,11 +252,10 @@ class Perception(Node):
                 raise ValueError("non-finite joint positions")
         except ValueError as e:
             problem = f"joint states unusable: {e}"
-        max_age = self.p["max_age_s"]
-        od = self._nearest_odom(t)
-        if not problem and (od is None or abs(t - to_seconds(od.header.stamp)) > max_age):
-            problem = "no odometry within max_age_s of the joint state"
-        if not problem and (self.map is None or abs(t - self.map[0]) > max_age):
+        od = None
+        if not problem:
+            od, problem = self._odom_of(t, "the joint state")
+        if not problem and (self.map is None or abs(t - self.map[0]) > self.p["max_age_s"]):
             problem = "no elevation map within max_age_s of the joint state"
         if problem:
             self._scan_samples = None

@@ -4,6 +4,7 @@ anymal_prior_perception:
     terrain_source: elevation_map      # elevation_map (the /elevation_map topic) | lidar (build a map from /lidar/points + /odom)
     publish_every: 1                   # publish on every n-th /joint_states message (the bridge sends 50 Hz)
     max_age_s: 0.3                     # [s] map, odometry or cloud older than this vs the joint state -> invalid
+    pair_tolerance_s: 0.01             # [s] a foot scan (or a cloud mapped) only with an odometry this close to its stamp, else invalid (the bridge stamps both alike)
     max_unknown_fraction: 0.3          # foot scan invalid when more of its samples fall on unknown cells
     ring_radii: [0.08, 0.16, 0.26, 0.36, 0.48]   # [m] foot scan rings
     ring_counts: [6, 8, 10, 12, 16]              # samples per ring (208 over four feet)
