@@ -17,6 +17,8 @@ Residual patterns (``--fold`` k [rad], per leg):
   - ``front_swing``: ``swing`` on the front legs only.
 ``--reach`` r [rad] adds, on the same legs at the same times, a hip turn of r that swings the foot
 forward (``reach_direction``): a lift and a longer stride, what a step up takes.
+``--no-collision PART ...`` (``HIP``, ``THIGH``, ``SHANK``) takes those links' collision geoms out of
+every robot's world: does a leg catching a step edge stop the climb, or the feet's placement?
 
     python -m anymal_prior_training.fold_probe --terrains stairs_up stairs_down --difficulty 0.1 0.25 --fold 0 0.15 0.3
 """
@@ -28,6 +30,7 @@ import functools
 import json
 import pathlib
 
+import mujoco
 import numpy as np
 import torch
 
@@ -38,6 +41,7 @@ from .envs.swing_fold import fold_direction, swing_fold, unloaded
 from .eval_highlevel import DEFAULTS, protocol, protocol_env
 
 PATTERNS = ("swing", "always", "front_swing")
+LINK_PARTS = ("HIP", "THIGH", "SHANK")  # the leg links with collision geoms ({leg}_{PART}_collision, anymal_prior_sim.mjcf)
 
 
 @functools.cache
@@ -67,11 +71,29 @@ def residual_action(pattern: str, fold: float, foot_force: np.ndarray, action_sc
     return res / residual_scale
 
 
+def collisions_off(backend, parts: tuple[str, ...]) -> int:
+    """Take the collision geoms of the leg links ``parts`` out of every world of a ``TileWorldBackend``
+    (the worlds robots are assigned from and each robot's own copy); returns how many geoms a world lost."""
+    unknown = sorted(set(parts) - set(LINK_PARTS))
+    if unknown:
+        raise ValueError(f"--no-collision: unknown part(s) {unknown}; expected some of {list(LINK_PARTS)}")
+    m0 = backend.worlds[0]
+    names = {f"{leg}_{part}_collision" for leg in R.LEG_NAMES for part in parts}
+    ids = [g for g in range(m0.ngeom) if mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_GEOM, g) in names]
+    for m in [*backend.worlds, *backend.models]:
+        m.geom_contype[ids] = 0
+        m.geom_conaffinity[ids] = 0
+    backend.batch.set_models(backend.models)
+    return len(ids)
+
+
 def run(config: pathlib.Path, terrain: str, difficulty: float, pattern: str, fold: float, trials: int,
-        overrides: list[str] = (), reach: float = 0.0) -> dict:
+        overrides: list[str] = (), reach: float = 0.0, no_collision: tuple[str, ...] = ()) -> dict:
     settings = protocol(terrain, difficulty, DEFAULTS["terrain_seed"], DEFAULTS["tile_size"], DEFAULTS["distance"],
                         DEFAULTS["seconds"])
     env, cfg = protocol_env(config, trials, settings, overrides=overrides)
+    if no_collision:
+        collisions_off(env.backend, tuple(no_collision))
     e = cfg["env"]
     fallen = np.zeros(trials, dtype=bool)
     action = np.zeros((trials, 28), dtype=np.float32)
@@ -85,7 +107,7 @@ def run(config: pathlib.Path, terrain: str, difficulty: float, pattern: str, fol
     reached = ~fallen & (final < DEFAULTS["radius"])
     # the fold is read around the config's own swing fold (env.swing_fold), as the teacher's residual is
     return {"terrain": terrain, "difficulty": difficulty, "pattern": pattern, "fold_rad": fold, "reach_rad": reach,
-            "nominal_swing_fold_rad": float(e["swing_fold"]), "trials": trials,
+            "nominal_swing_fold_rad": float(e["swing_fold"]), "no_collision": list(no_collision), "trials": trials,
             "success": int(reached.sum()), "falls": int(fallen.sum()),
             "final_distance_m": float(final[~fallen].mean()) if (~fallen).any() else None}
 
@@ -98,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--patterns", nargs="+", choices=PATTERNS, default=["swing"])
     ap.add_argument("--fold", type=float, nargs="+", default=[0.0, 0.15, 0.3])
     ap.add_argument("--reach", type=float, nargs="+", default=[0.0], help="[rad] hip turns that swing the foot forward, with each fold")
+    ap.add_argument("--no-collision", nargs="+", default=[], choices=LINK_PARTS, metavar="PART",
+                    help=f"leg links without collisions in every world ({', '.join(LINK_PARTS)})")
     ap.add_argument("--trials", type=int, default=32)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=None, help="write the rows as JSON here")
@@ -117,10 +141,12 @@ def main(argv: list[str] | None = None) -> int:
                 for fold, reach in ((f, r) for f in a.fold for r in a.reach):
                     if fold == 0.0 and reach == 0.0 and pattern != a.patterns[0]:
                         continue  # the zero action once per terrain and difficulty
-                    r = run(pathlib.Path(a.config), terrain, difficulty, pattern, fold, a.trials, a.set, reach)
+                    r = run(pathlib.Path(a.config), terrain, difficulty, pattern, fold, a.trials, a.set, reach,
+                            tuple(a.no_collision))
                     rows.append(r)
                     print(f"{terrain:12s} d{difficulty:<5g} {pattern:12s} fold {fold:4.2f} rad reach {reach:4.2f} rad "
-                          f"(+ the config's swing fold {r['nominal_swing_fold_rad']:.2f}): "
+                          f"(+ the config's swing fold {r['nominal_swing_fold_rad']:.2f})"
+                          f"{' without ' + '/'.join(a.no_collision) + ' collisions' if a.no_collision else ''}: "
                           f"{r['success']:3d} of {r['trials']} reached, {r['falls']:3d} fell, standing ones end "
                           f"{r['final_distance_m'] if r['final_distance_m'] is not None else float('nan'):.2f} m from the goal", flush=True)
     if a.out:
