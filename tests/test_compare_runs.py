@@ -37,3 +37,17 @@ def test_a_distillation_window_gives_the_behaviour_and_reconstruction_losses(tmp
     log.write_text(text)
     assert compare_runs.main([str(log), "--smooth", "1", "--windows", "0:2"]) == 0
     assert "[0:2): mean reward 1.00, behaviour loss 0.2500, reconstruction loss 0.0300" in capsys.readouterr().out
+
+
+def test_a_window_that_is_no_slice_is_refused_with_the_form_expected(tmp_path, capsys):
+    log = tmp_path / "run.log"
+    log.write_text(block(0, 1.0, 0.0, 1.0))
+    for bad in ("-100", "1:2:3", "a:b"):
+        try:
+            compare_runs.main([str(log), "--windows", bad])
+        except SystemExit as exit_:
+            assert exit_.code == 2
+        else:
+            raise AssertionError(f"--windows {bad} was taken")
+        err = capsys.readouterr().err
+        assert "expected A:B" in err and repr(bad) in err

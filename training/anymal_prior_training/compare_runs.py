@@ -80,18 +80,32 @@ def running_time(elapsed: np.ndarray) -> np.ndarray:
     return out
 
 
+def window(text: str) -> tuple[int | None, int | None]:
+    """An ``A:B`` slice of logged iterations; a bare number is refused, as it is no slice (``-100``
+    could mean the last 100 or the 100th from the end alone)."""
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = (int(x) if x.strip() else None for x in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--windows: expected A:B, a Python slice of integers (-100: for the last 100), got {text!r}") from None
+    return a, b
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("logs", nargs="+")
     ap.add_argument("--out", default=None)
     ap.add_argument("--smooth", type=int, default=10)
-    ap.add_argument("--windows", nargs="*", default=[], metavar="A:B",
-                    help="logged iterations A..B-1, as Python slices (--windows=-100: the last 100)")
+    ap.add_argument("--windows", nargs="*", default=[], metavar="A:B", type=window,
+                    help="logged iterations A..B-1, as Python slices (--windows=-100: for the last 100)")
     args = ap.parse_args(argv)
     runs = {pathlib.Path(p).stem: parse(pathlib.Path(p)) for p in args.logs}
     for name, r in runs.items():
-        for w in args.windows:
-            a, b = (int(x) if x else None for x in w.split(":"))
+        for a, b in args.windows:
+            w = f"{'' if a is None else a}:{'' if b is None else b}"
             if a is not None and a >= len(r["reward"]):
                 continue
             extra = "".join(f", {label} {np.nanmean(r[k][a:b]):.{digits}f}" for k, label, digits in WINDOW_EXTRAS
