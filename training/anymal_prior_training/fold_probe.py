@@ -30,7 +30,6 @@ import functools
 import json
 import pathlib
 
-import mujoco
 import numpy as np
 import torch
 
@@ -77,9 +76,7 @@ def collisions_off(backend, parts: tuple[str, ...]) -> int:
     unknown = sorted(set(parts) - set(LINK_PARTS))
     if unknown:
         raise ValueError(f"--no-collision: unknown part(s) {unknown}; expected some of {list(LINK_PARTS)}")
-    m0 = backend.worlds[0]
-    names = {f"{leg}_{part}_collision" for leg in R.LEG_NAMES for part in parts}
-    ids = [g for g in range(m0.ngeom) if mujoco.mj_id2name(m0, mujoco.mjtObj.mjOBJ_GEOM, g) in names]
+    ids = [backend.worlds[0].geom(f"{leg}_{part}_collision").id for leg in R.LEG_NAMES for part in parts]
     for m in [*backend.worlds, *backend.models]:
         m.geom_contype[ids] = 0
         m.geom_conaffinity[ids] = 0
