@@ -280,6 +280,25 @@ def test_residual_noise_std_sets_only_the_residual_entries(prior):
     assert torch.allclose(now[LATENT_SIZE:], torch.full_like(now[LATENT_SIZE:], 1.25))
 
 
+def test_latent_noise_std_sets_only_the_latent_entries(prior):
+    from rsl_rl.runners import OnPolicyRunner
+
+    from anymal_prior_training.envs.highlevel_env import LATENT_SIZE
+    from anymal_prior_training.highlevel import set_latent_noise
+    from anymal_prior_training.lowlevel import runner_config
+
+    assert load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", 4)["ppo"]["latent_noise_std"] == 0.0  # off: keep the std
+    cfg = _cfg()
+    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
+    std = runner.alg.actor.distribution.std_param.detach().clone()
+    set_latent_noise(runner, 0.0)
+    assert torch.equal(runner.alg.actor.distribution.std_param.detach(), std)
+    set_latent_noise(runner, 0.6)
+    now = runner.alg.actor.distribution.std_param.detach()
+    assert torch.allclose(now[:LATENT_SIZE], torch.full_like(now[:LATENT_SIZE], 0.6))
+    assert torch.equal(now[LATENT_SIZE:], std[LATENT_SIZE:])
+
+
 def test_terrain_shares_split_the_curriculum_robots(prior):
     cfg = _cfg(terrain="curriculum", curriculum=True, curriculum_levels=2, tile_size=4.0,
                terrain_shares={"stairs_up": 3.0, "flat": 1.0})

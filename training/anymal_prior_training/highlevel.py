@@ -57,7 +57,8 @@ ENV_SCHEMA = {
 }
 # The high-level's PPO settings: the low-level's, the residual entries' action noise, and the
 # actor's and critic's input encoders (models/encoded_mlp.py; {}: the plain MLP).
-HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0), "noise_correlation": Spec(float, 0.0, 0.999),
+HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0), "latent_noise_std": Spec(float, 0.0, 10.0),
+                        "noise_correlation": Spec(float, 0.0, 0.999),
                         "noise_correlated_from": Spec(int, 0, 27), "encoders": ENCODERS_SPEC}
 
 
@@ -120,21 +121,35 @@ def export(checkpoint: pathlib.Path, out: pathlib.Path, cfg: dict) -> dict:
     return manifest
 
 
-def set_residual_noise(runner, std: float) -> None:
-    """Set the residual entries' action noise std at a run's start, fresh or resumed (0: keep the
-    init or resumed one). Per-step noise of init_noise_std 0.3 moves a joint target by 0.03 rad
-    (residual_scale 0.2 x action_scale 0.5), which barely changes a swing foot's path: too little to
-    find the higher steps that stairs need."""
+def set_action_noise(runner, std: float, entries: slice, key: str) -> None:
+    """Set the action noise std of the action ``entries`` at a run's start, fresh or resumed (0: keep
+    the init or resumed one); ``key`` names the setting in errors."""
     if std <= 0.0:
         return
     dist = runner.alg.actor.distribution
     with torch.no_grad():
         if hasattr(dist, "std_param"):
-            dist.std_param[LATENT_SIZE:] = std
+            dist.std_param[entries] = std
         elif hasattr(dist, "log_std_param"):
-            dist.log_std_param[LATENT_SIZE:] = float(np.log(std))
+            dist.log_std_param[entries] = float(np.log(std))
         else:
-            raise ConfigError("ppo.residual_noise_std: the actor's distribution has no std parameter to set")
+            raise ConfigError(f"{key}: the actor's distribution has no std parameter to set")
+
+
+def set_residual_noise(runner, std: float) -> None:
+    """The residual entries' noise (``ppo.residual_noise_std``). Per-step noise of init_noise_std 0.3
+    moves a joint target by 0.03 rad (residual_scale 0.2 x action_scale 0.5), which barely changes a
+    swing foot's path: too little to find the higher steps that stairs need."""
+    set_action_noise(runner, std, slice(LATENT_SIZE, None), "ppo.residual_noise_std")
+
+
+def set_latent_noise(runner, std: float) -> None:
+    """The latent entries' noise (``ppo.latent_noise_std``). rsl-rl's adaptive schedule keeps the KL
+    of an update near ``desired_kl``, and the KL of a mean shift d is d^2 / (2 std^2) an entry: with
+    the latents' std at 0.14-0.3 (trained down from 0.3) nearly all of the budget goes to the latents'
+    mean (tests/benchmarks/ppo_update_kl.py), and the residual means move about 0.001 rad an update.
+    A larger latent std lets the schedule raise the learning rate for every output."""
+    set_action_noise(runner, std, slice(0, LATENT_SIZE), "ppo.latent_noise_std")
 
 
 # The env settings that give a teacher's action its meaning (what a zero action runs, and the units):
@@ -245,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
               + (f"; curriculum levels of {', '.join(types)} restored" if types else ""))
     set_residual_noise(runner, cfg["ppo"]["residual_noise_std"])
+    set_latent_noise(runner, cfg["ppo"]["latent_noise_std"])
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 
