@@ -262,41 +262,26 @@ def test_paper_figures_measure_a_zero_action_policy(prior, tmp_path):
     assert folded["mean_abs_rad"] > 0.0  # the fold on the feet in the air
 
 
-def test_residual_noise_std_sets_only_the_residual_entries(prior):
+@pytest.mark.parametrize("key, std", [("residual_noise_std", 1.25), ("latent_noise_std", 0.6)])
+def test_a_start_noise_std_sets_only_its_own_entries(prior, key, std):
     from rsl_rl.runners import OnPolicyRunner
 
     from anymal_prior_training.envs.highlevel_env import LATENT_SIZE
-    from anymal_prior_training.highlevel import set_residual_noise
-    from anymal_prior_training.lowlevel import runner_config
-
-    cfg = _cfg()
-    runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
-    std = runner.alg.actor.distribution.std_param.detach().clone()
-    set_residual_noise(runner, 0.0)  # 0 keeps the std
-    assert torch.equal(runner.alg.actor.distribution.std_param.detach(), std)
-    set_residual_noise(runner, 1.25)
-    now = runner.alg.actor.distribution.std_param.detach()
-    assert torch.equal(now[:LATENT_SIZE], std[:LATENT_SIZE])
-    assert torch.allclose(now[LATENT_SIZE:], torch.full_like(now[LATENT_SIZE:], 1.25))
-
-
-def test_latent_noise_std_sets_only_the_latent_entries(prior):
-    from rsl_rl.runners import OnPolicyRunner
-
-    from anymal_prior_training.envs.highlevel_env import LATENT_SIZE
-    from anymal_prior_training.highlevel import set_latent_noise
+    from anymal_prior_training.highlevel import set_start_noise
     from anymal_prior_training.lowlevel import runner_config
 
     assert load_config(cfgmod.CONFIG_DIR / "highlevel_run.yaml", 4)["ppo"]["latent_noise_std"] == 0.0  # off: keep the std
     cfg = _cfg()
     runner = OnPolicyRunner(HighLevelEnv(cfg, prior), runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
-    std = runner.alg.actor.distribution.std_param.detach().clone()
-    set_latent_noise(runner, 0.0)
-    assert torch.equal(runner.alg.actor.distribution.std_param.detach(), std)
-    set_latent_noise(runner, 0.6)
+    before = runner.alg.actor.distribution.std_param.detach().clone()
+    set_start_noise(runner, {"residual_noise_std": 0.0, "latent_noise_std": 0.0})  # 0 keeps the std
+    assert torch.equal(runner.alg.actor.distribution.std_param.detach(), before)
+    set_start_noise(runner, {"residual_noise_std": 0.0, "latent_noise_std": 0.0, key: std})
     now = runner.alg.actor.distribution.std_param.detach()
-    assert torch.allclose(now[:LATENT_SIZE], torch.full_like(now[:LATENT_SIZE], 0.6))
-    assert torch.equal(now[LATENT_SIZE:], std[LATENT_SIZE:])
+    own, other = (slice(LATENT_SIZE, None), slice(0, LATENT_SIZE)) if key == "residual_noise_std" else \
+        (slice(0, LATENT_SIZE), slice(LATENT_SIZE, None))
+    assert torch.allclose(now[own], torch.full_like(now[own], std))
+    assert torch.equal(now[other], before[other])
 
 
 def test_terrain_shares_split_the_curriculum_robots(prior):

@@ -43,8 +43,7 @@ def main() -> int:
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
     resume(runner, args.checkpoint)
     H.restore_curriculum(env, args.checkpoint)
-    H.set_residual_noise(runner, cfg["ppo"]["residual_noise_std"])
-    H.set_latent_noise(runner, cfg["ppo"]["latent_noise_std"])
+    H.set_start_noise(runner, cfg["ppo"])
     alg = runner.alg
     kls: list[tuple[torch.Tensor, ...]] = []  # (KL, latent mean shift, its shared part, residual shift [rad]) per sample
     rad = cfg["env"]["residual_scale"] * torch.as_tensor(R.Actuation().action_scale, dtype=torch.float32)

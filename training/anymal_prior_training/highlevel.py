@@ -55,7 +55,7 @@ ENV_SCHEMA = {
     "curriculum_levels": Spec(int, 1, 50), "step_height": Spec(list, 0.0, 1.0, item=float, min_len=2),
     "terrain_shares": Spec(dict), "swing_fold": Spec(float, 0.0, 1.0),
 }
-# The high-level's PPO settings: the low-level's, the residual entries' action noise, and the
+# The high-level's PPO settings: the low-level's, the latent and residual entries' action noise, and the
 # actor's and critic's input encoders (models/encoded_mlp.py; {}: the plain MLP).
 HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0), "latent_noise_std": Spec(float, 0.0, 10.0),
                         "noise_correlation": Spec(float, 0.0, 0.999),
@@ -150,6 +150,13 @@ def set_latent_noise(runner, std: float) -> None:
     mean (tests/benchmarks/ppo_update_kl.py), and the residual means move about 0.001 rad an update.
     A larger latent std lets the schedule raise the learning rate for every output."""
     set_action_noise(runner, std, slice(0, LATENT_SIZE), "ppo.latent_noise_std")
+
+
+def set_start_noise(runner, ppo: dict) -> None:
+    """The action noise a run starts with, fresh or resumed: ``ppo.residual_noise_std`` and
+    ``ppo.latent_noise_std`` (each 0: keep)."""
+    set_residual_noise(runner, ppo["residual_noise_std"])
+    set_latent_noise(runner, ppo["latent_noise_std"])
 
 
 # The env settings that give a teacher's action its meaning (what a zero action runs, and the units):
@@ -259,8 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         types = restore_curriculum(env, args.resume)
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
               + (f"; curriculum levels of {', '.join(types)} restored" if types else ""))
-    set_residual_noise(runner, cfg["ppo"]["residual_noise_std"])
-    set_latent_noise(runner, cfg["ppo"]["latent_noise_std"])
+    set_start_noise(runner, cfg["ppo"])
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 
