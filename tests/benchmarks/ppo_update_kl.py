@@ -43,7 +43,7 @@ def main() -> int:
     runner = OnPolicyRunner(env, runner_config(cfg, "highlevel"), log_dir=None, device="cpu")
     resume(runner, args.checkpoint)
     H.restore_curriculum(env, args.checkpoint)
-    H.set_start_noise(runner, cfg["ppo"])
+    H.prepare_updates(runner, cfg["ppo"])
     alg = runner.alg
     kls: list[tuple[torch.Tensor, ...]] = []  # (KL, latent mean shift, its shared part, residual shift [rad]) per sample
     rad = cfg["env"]["residual_scale"] * torch.as_tensor(R.Actuation().action_scale, dtype=torch.float32)

@@ -33,6 +33,7 @@ from .envs.highlevel_env import LATENT_SIZE, HighLevelEnv, StudentObservation
 from .checkpoints import CheckpointError, load_checkpoint, weights_only
 from .lowlevel import PPO_SCHEMA, git_commit, resume, runner_config
 from .models.encoded_mlp import ENCODERS_SPEC
+from .residual_head import scale_residual_head_lr
 
 TEACHER_FORMAT = "anymal_prior.teacher_policy/1"
 
@@ -55,9 +56,11 @@ ENV_SCHEMA = {
     "curriculum_levels": Spec(int, 1, 50), "step_height": Spec(list, 0.0, 1.0, item=float, min_len=2),
     "terrain_shares": Spec(dict), "swing_fold": Spec(float, 0.0, 1.0),
 }
-# The high-level's PPO settings: the low-level's, the latent and residual entries' action noise, and the
-# actor's and critic's input encoders (models/encoded_mlp.py; {}: the plain MLP).
+# The high-level's PPO settings: the low-level's, the latent and residual entries' action noise, the
+# residual output rows' learning rate (residual_head.py), and the actor's and critic's input encoders
+# (models/encoded_mlp.py; {}: the plain MLP).
 HIGHLEVEL_PPO_SCHEMA = {**PPO_SCHEMA, "residual_noise_std": Spec(float, 0.0, 10.0), "latent_noise_std": Spec(float, 0.0, 10.0),
+                        "residual_head_lr_scale": Spec(float, 0.01, 100.0),
                         "noise_correlation": Spec(float, 0.0, 0.999),
                         "noise_correlated_from": Spec(int, 0, 27), "encoders": ENCODERS_SPEC}
 
@@ -157,6 +160,14 @@ def set_start_noise(runner, ppo: dict) -> None:
     ``ppo.latent_noise_std`` (each 0: keep)."""
     set_residual_noise(runner, ppo["residual_noise_std"])
     set_latent_noise(runner, ppo["latent_noise_std"])
+
+
+def prepare_updates(runner, ppo: dict) -> None:
+    """What a run sets on rsl-rl's runner before it learns, fresh or resumed: the start noise
+    (``set_start_noise``) and the residual output rows' learning rate (``ppo.residual_head_lr_scale``,
+    ``residual_head.py``)."""
+    set_start_noise(runner, ppo)
+    scale_residual_head_lr(runner, ppo["residual_head_lr_scale"])
 
 
 # The env settings that give a teacher's action its meaning (what a zero action runs, and the units):
@@ -266,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
         types = restore_curriculum(env, args.resume)
         print(f"resumed from {args.resume} at iteration {runner.current_learning_iteration}"
               + (f"; curriculum levels of {', '.join(types)} restored" if types else ""))
-    set_start_noise(runner, cfg["ppo"])
+    prepare_updates(runner, cfg["ppo"])
     runner.learn(args.iterations, init_at_random_ep_len=not args.resume)
     return 0
 

@@ -78,6 +78,7 @@ ppo:
   residual_noise_std: 0.0     # the residual entries' noise std, set at a run's start, fresh or resumed (0: keep init_noise_std or the resumed one)
   latent_noise_std: 0.0       # the latent entries' noise std, set at a run's start as residual_noise_std (0: keep);
                               # the adaptive schedule's KL is mostly the latents' mean shift (highlevel.set_latent_noise)
+  residual_head_lr_scale: 1.0  # the residual output rows' learning rate over the schedule's shared one (residual_head.py); 1.0: off, rsl-rl's
   noise_correlation: 0.0       # AR(1) coefficient per control step of the action noise (models/colored_noise.py); 0: white, rsl-rl's; 0.9 at 50 Hz: 0.19 s
   noise_correlated_from: 0     # the first action entry the correlation applies to: 0 all, 16 the residuals only (latents white)
   encoders: {}                # small MLPs on input slices before the actor and critic (models/encoded_mlp.py): {} one MLP
