@@ -14,9 +14,10 @@ from anymal_prior_training.residual_head import scale_residual_head_lr
 OUT = LATENT_SIZE + 12
 
 
-def _runner(seed: int = 0, out: int = OUT) -> SimpleNamespace:
-    torch.manual_seed(seed)
-    actor = SimpleNamespace(mlp=nn.Sequential(nn.Linear(6, 8), nn.ELU(), nn.Linear(8, out)))
+def _runner(out: int = OUT) -> SimpleNamespace:
+    torch.manual_seed(0)
+    actor = nn.Module()
+    actor.mlp = nn.Sequential(nn.Linear(6, 8), nn.ELU(), nn.Linear(8, out))  # rsl-rl's MLPModel keeps its head in .mlp
     params = list(actor.mlp.parameters())
     return SimpleNamespace(alg=SimpleNamespace(actor=actor, optimizer=torch.optim.Adam(params, lr=1e-3)), params=params)
 

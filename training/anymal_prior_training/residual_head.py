@@ -18,20 +18,12 @@ actor's state dict is unchanged: checkpoints, exports and distillation do not kn
 from __future__ import annotations
 
 import torch
-from torch import nn
 
 from anymal_prior_sim.params import ConfigError
 
+from .action_units import output_layer
+from .checkpoints import CheckpointError
 from .envs.highlevel_env import LATENT_SIZE
-
-
-def output_layer(actor: nn.Module) -> nn.Linear:
-    """The last ``nn.Linear`` of the actor's head (rsl-rl's ``MLPModel`` and ``EncodedMLPModel``
-    both keep it in ``actor.mlp``)."""
-    layers = [m for m in getattr(actor, "mlp", nn.Sequential()).modules() if isinstance(m, nn.Linear)]
-    if not layers:
-        raise ConfigError("ppo.residual_head_lr_scale: the actor has no linear output layer in .mlp")
-    return layers[-1]
 
 
 def scale_residual_head_lr(runner, scale: float) -> None:
@@ -39,7 +31,11 @@ def scale_residual_head_lr(runner, scale: float) -> None:
     (1.0: leave the optimizer alone)."""
     if scale == 1.0:
         return
-    layer = output_layer(runner.alg.actor)
+    actor = runner.alg.actor
+    try:
+        layer = actor.get_submodule(output_layer(actor.state_dict()))
+    except CheckpointError as e:
+        raise ConfigError(f"ppo.residual_head_lr_scale: {e}") from None
     if layer.out_features <= LATENT_SIZE:
         raise ConfigError(f"ppo.residual_head_lr_scale: the actor's output has {layer.out_features} entries, "
                           f"no residual rows after the {LATENT_SIZE} latent ones")
