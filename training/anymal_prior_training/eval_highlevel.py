@@ -19,7 +19,9 @@ the cost of transport (sum |tau qdot| dt over m g times the path walked) of the 
 fall; what ended each fall (the base too low, tilted or touching); and the trials that stood short,
 neither fallen nor at the goal with the base within ``STALL_M`` of where it ended for the last
 ``STALL_S``, with their heading's error to the goal's direction (a robot stuck sideways on stairs
-reads about 90 deg). Writes ``metrics.json`` and prints the table beside the paper's.
+reads about 90 deg); and on step-like terrain where the loaded feet stand: the share of them on an
+edge (``on_edge``), a foot that lands on a step's nose rather than its tread, which perceptive
+stepping avoids. Writes ``metrics.json`` and prints the table beside the paper's.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from anymal_prior_sim import robot as R
 from anymal_prior_sim.params import ConfigError
 
 from . import config as cfgmod
+from .envs.swing_fold import UNLOADED_N
 from .highlevel import check_action_settings, load_config, make_env
 from .lowlevel import runner_config
 
@@ -47,8 +50,21 @@ PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "
 # a trial that ends within STALL_M [m] of everywhere its base was over the last STALL_S [s] stood short
 STALL_S, STALL_M = 5.0, 0.25
 # The protocol's numbers (module docstring); the command's defaults and every other evaluation read these.
+# a loaded foot stands on an edge where the ground under its sphere spans more than EDGE_M [m]; on the
+# slopes' rugged raster that holds anywhere, so the share is measured on the step-like terrains only
+EDGE_M = 0.02
+SMOOTH_TERRAINS = ("slope_up", "slope_down")
 DEFAULTS = {"difficulty": 1.0, "terrain_seed": 1000, "tile_size": 12.0, "trials": 100, "distance": 5.0, "seconds": 20.0,
             "radius": 0.5}
+
+
+def on_edge(height_at, foot_xy: np.ndarray, radius: float = R.FOOT_RADIUS, edge: float = EDGE_M) -> np.ndarray:
+    """[...] whether the ground within ``radius`` of each foot (``foot_xy`` [..., 2]; its centre and four
+    points a radius away along x and y) spans more than ``edge``: the foot is on a step's or box's
+    edge, where a step up catches the toe and a loaded foot slides off, not on a tread."""
+    offsets = np.array([[0.0, 0.0], [radius, 0.0], [-radius, 0.0], [0.0, radius], [0.0, -radius]])
+    h = np.stack([height_at(foot_xy + o) for o in offsets], -1)
+    return h.max(-1) - h.min(-1) > edge
 
 
 def protocol(terrain: str, difficulty: float, terrain_seed: int, tile_size: float, distance: float, seconds: float) -> dict:
@@ -131,6 +147,7 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
     # planar positions over the last STALL_S seconds: who stands short of the goal at the end
     history = np.repeat(env.state["qpos"][None, :, :2], int(round(STALL_S / env.dt)), 0)
     front = np.array([leg.endswith("F") for leg in R.LEG_NAMES])
+    loaded_steps, edge_steps = np.zeros(2), np.zeros(2)  # (front, hind) loaded foot steps, and those on an edge
     with torch.no_grad():
         for t in range(steps - 1):
             xy = env.state["qpos"][:, :2].copy()
@@ -157,6 +174,12 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             near = walking & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
             first_reach[near] = (t + 1) * env.dt
             history[t % len(history)] = s["qpos"][:, :2]
+            if terrain not in SMOOTH_TERRAINS:
+                loaded = (s["foot_force"] > UNLOADED_N) & alive[:, None]
+                edge = loaded & on_edge(lambda xy: env.worlds.height_at(xy, env.tile_of), s["foot_pos"][:, :, :2])
+                for k, legs in enumerate((front, ~front)):
+                    loaded_steps[k] += loaded[:, legs].sum()
+                    edge_steps[k] += edge[:, legs].sum()
     # the distance at the end of the goal's interval, before the environment gives a new goal
     final = np.linalg.norm(env.goal - env.state["qpos"][:, :2], axis=1)
     reached = ~fallen & (final < radius)
@@ -179,7 +202,11 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             # trials neither fallen nor at the goal whose base stayed within STALL_M of where it ended
             # for the last STALL_S: stopped short; and how far their heading was off the goal's direction
             "standing_short": int(standing.sum()), "standing_short_distance_m": mean(final[standing]),
-            "standing_short_heading_error_deg": mean(heading_error[standing])}
+            "standing_short_heading_error_deg": mean(heading_error[standing]),
+            # of the loaded foot steps of robots not fallen, front and hind legs, the share on an edge
+            # (on_edge; None on the slopes, whose rugged raster has edges everywhere)
+            "loaded_feet_on_edge": None if terrain in SMOOTH_TERRAINS else
+            {leg: float(e / max(n, 1)) for leg, e, n in zip(("front", "hind"), edge_steps, loaded_steps)}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -217,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "metrics.json").write_text(json.dumps({"checkpoint": args.checkpoint, "protocol": vars(args), "terrains": rows}, indent=1))
     print(f"{'terrain':16s} {'difficulty':>10s} {'success':>9s} {'falls':>6s} {'time to goal [s]':>17s} {'speed [m/s]':>11s} {'CoT':>6s} "
           f"{'final distance [m]':>19s} {'paper (student, 1.0)':>21s}  falls after contact (front shank/hind shank/thigh/none)"
-          "  fall causes (low/tilt/base contact)  standing short (heading error [deg])")
+          "  fall causes (low/tilt/base contact)  standing short (heading error [deg])  loaded feet on an edge (front/hind)")
     fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
     for r in rows:
         print(f"{r['terrain']:16s} {r['difficulty']:10.2f} {r['success']:4d}/{r['trials']:<4d} {r['falls']:6d} "
@@ -225,7 +252,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{fmt(r['final_distance_m']['mean'], '.2f'):>19s} {PAPER[r['terrain']] if r['terrain'] in PAPER else '-':>17}/100  "
               + f"{'/'.join(str(r['falls_after_contact'][k]) for k in ('front_shank', 'hind_shank', 'thigh', 'none')):>56s}  "
               + f"{'/'.join(str(r['fall_causes'][k]) for k in ('low', 'tilt', 'base_contact')):>35s}  "
-              + f"{r['standing_short']} ({fmt(r['standing_short_heading_error_deg'], '.0f')})")
+              + f"{r['standing_short']} ({fmt(r['standing_short_heading_error_deg'], '.0f')})  "
+              + ("-" if r["loaded_feet_on_edge"] is None else "{front:.2f}/{hind:.2f}".format(**r["loaded_feet_on_edge"])))
     return 0
 
 
