@@ -49,11 +49,11 @@ PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "
 
 # a trial that ends within STALL_M [m] of everywhere its base was over the last STALL_S [s] stood short
 STALL_S, STALL_M = 5.0, 0.25
-# The protocol's numbers (module docstring); the command's defaults and every other evaluation read these.
 # a loaded foot stands on an edge where the ground under its sphere spans more than EDGE_M [m]; on the
 # slopes' rugged raster that holds anywhere, so the share is measured on the step-like terrains only
 EDGE_M = 0.02
 SMOOTH_TERRAINS = ("slope_up", "slope_down")
+# The protocol's numbers (module docstring); the command's defaults and every other evaluation read these.
 DEFAULTS = {"difficulty": 1.0, "terrain_seed": 1000, "tile_size": 12.0, "trials": 100, "distance": 5.0, "seconds": 20.0,
             "radius": 0.5}
 
