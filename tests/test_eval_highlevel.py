@@ -9,6 +9,7 @@ import pathlib
 
 import numpy as np
 import torch
+from anymal_prior_sim.terrain import SMOOTH, generate
 
 from anymal_prior_training import eval_highlevel as E
 
@@ -42,7 +43,8 @@ def test_a_foot_over_a_step_edge_is_on_an_edge():
     assert E.on_edge(step, feet).tolist() == [[True, True, False, False]]
     assert not E.on_edge(slope, feet).any()
     # 24 deg spans 2.8 cm under a foot: why the evaluation leaves the slopes out
-    assert "slope_up" in E.SMOOTH_TERRAINS and E.on_edge(lambda xy: 0.45 * xy[..., 0], feet).all()
+    assert E.on_edge(lambda xy: 0.45 * xy[..., 0], feet).all()
+    assert {t.kind for t in generate("slope_up", 1.0, 1000).tiles} == {SMOOTH}  # left out by their tiles' kind
 
 
 def test_stochastic_actions_are_drawn_around_the_mean_action():

@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.params import ConfigError
+from anymal_prior_sim.terrain import SMOOTH
 
 from . import config as cfgmod
 from .envs.swing_fold import UNLOADED_N
@@ -50,9 +51,9 @@ PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "
 # a trial that ends within STALL_M [m] of everywhere its base was over the last STALL_S [s] stood short
 STALL_S, STALL_M = 5.0, 0.25
 # a loaded foot stands on an edge where the ground under its sphere spans more than EDGE_M [m]; on the
-# slopes' rugged raster that holds anywhere, so the share is measured on the step-like terrains only
+# rugged raster of the generator's smooth tiles (the slopes) that holds anywhere, so the share is
+# measured on its step-like tiles only
 EDGE_M = 0.02
-SMOOTH_TERRAINS = ("slope_up", "slope_down")
 # The protocol's numbers (module docstring); the command's defaults and every other evaluation read these.
 DEFAULTS = {"difficulty": 1.0, "terrain_seed": 1000, "tile_size": 12.0, "trials": 100, "distance": 5.0, "seconds": 20.0,
             "radius": 0.5}
@@ -148,6 +149,7 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
     history = np.repeat(env.state["qpos"][None, :, :2], int(round(STALL_S / env.dt)), 0)
     front = np.array([leg.endswith("F") for leg in R.LEG_NAMES])
     loaded_steps, edge_steps = np.zeros(2), np.zeros(2)  # (front, hind) loaded foot steps, and those on an edge
+    step_like = all(tile.kind != SMOOTH for tile in env.terrain.tiles)
     with torch.no_grad():
         for t in range(steps - 1):
             xy = env.state["qpos"][:, :2].copy()
@@ -174,7 +176,7 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             near = walking & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
             first_reach[near] = (t + 1) * env.dt
             history[t % len(history)] = s["qpos"][:, :2]
-            if terrain not in SMOOTH_TERRAINS:
+            if step_like:
                 loaded = (s["foot_force"] > UNLOADED_N) & alive[:, None]
                 edge = loaded & on_edge(lambda xy: env.worlds.height_at(xy, env.tile_of), s["foot_pos"][:, :, :2])
                 for k, legs in enumerate((front, ~front)):
@@ -205,7 +207,7 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             "standing_short_heading_error_deg": mean(heading_error[standing]),
             # of the loaded foot steps of robots not fallen, front and hind legs, the share on an edge
             # (on_edge; None on the slopes, whose rugged raster has edges everywhere)
-            "loaded_feet_on_edge": None if terrain in SMOOTH_TERRAINS else
+            "loaded_feet_on_edge": None if not step_like else
             {leg: float(e / max(n, 1)) for leg, e, n in zip(("front", "hind"), edge_steps, loaded_steps)}}
 
 
