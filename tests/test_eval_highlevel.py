@@ -2,14 +2,12 @@
 them (front shank, hind shank, thigh) or under "none", the approach speed, and actions drawn from the
 teacher's noise (``--stochastic``) as in training; every fall has at least one of the termination's
 causes and each cause counts only falls; a robot that never moves stands short of its goal, one at
-the goal does not; a foot over a step's edge stands on an edge, one on a tread or a slope does not,
-and on flat ground no loaded foot does."""
+the goal does not; on flat ground no loaded foot stands on an edge (envs/foot_edges.py: tests/test_foot_edges.py)."""
 
 import pathlib
 
 import numpy as np
 import torch
-from anymal_prior_sim.terrain import SMOOTH, generate
 
 from anymal_prior_training import eval_highlevel as E
 
@@ -34,17 +32,6 @@ def test_approach_speed_is_the_walk_toward_the_goal():
     assert 1.5 / r["time_to_goal_s"] * 0.5 < r["approach_speed_m_s"] < 3.0
     assert r["approach_speed_m_s"] >= 1.5 / 4.0
     assert r["loaded_feet_on_edge"] == {"front": 0.0, "hind": 0.0}
-
-
-def test_a_foot_over_a_step_edge_is_on_an_edge():
-    step = lambda xy: np.where(xy[..., 0] > 0.0, 0.08, 0.0)  # noqa: E731 - an 8 cm step at x = 0
-    slope = lambda xy: np.tan(np.radians(10.0)) * xy[..., 0]  # noqa: E731 - 1.1 cm under a foot's sphere
-    feet = np.array([[[0.01, 0.0], [-0.02, 0.3], [0.1, 0.0], [-0.1, 1.0]]])  # [1, 4, 2]
-    assert E.on_edge(step, feet).tolist() == [[True, True, False, False]]
-    assert not E.on_edge(slope, feet).any()
-    # 24 deg spans 2.8 cm under a foot: why the evaluation leaves the slopes out
-    assert E.on_edge(lambda xy: 0.45 * xy[..., 0], feet).all()
-    assert {t.kind for t in generate("slope_up", 1.0, 1000).tiles} == {SMOOTH}  # left out by their tiles' kind
 
 
 def test_stochastic_actions_are_drawn_around_the_mean_action():

@@ -20,7 +20,7 @@ fall; what ended each fall (the base too low, tilted or touching); and the trial
 neither fallen nor at the goal with the base within ``STALL_M`` of where it ended for the last
 ``STALL_S``, with their heading's error to the goal's direction (a robot stuck sideways on stairs
 reads about 90 deg); and on step-like terrain where the loaded feet stand: the share of them on an
-edge (``on_edge``), a foot that lands on a step's nose rather than its tread, which perceptive
+edge (``envs.foot_edges``), a foot that lands on a step's nose rather than its tread, which perceptive
 stepping avoids. Writes ``metrics.json`` and prints the table beside the paper's.
 """
 
@@ -35,9 +35,9 @@ import numpy as np
 import torch
 from anymal_prior_sim import robot as R
 from anymal_prior_sim.params import ConfigError
-from anymal_prior_sim.terrain import SMOOTH
 
 from . import config as cfgmod
+from .envs.foot_edges import loaded_on_edge, step_like
 from .envs.swing_fold import UNLOADED_N
 from .highlevel import check_action_settings, load_config, make_env
 from .lowlevel import runner_config
@@ -50,22 +50,9 @@ PAPER = {"stairs_up": 84, "stairs_down": 85, "slope_up": 90, "slope_down": 95, "
 
 # a trial that ends within STALL_M [m] of everywhere its base was over the last STALL_S [s] stood short
 STALL_S, STALL_M = 5.0, 0.25
-# a loaded foot stands on an edge where the ground under its sphere spans more than EDGE_M [m]; on the
-# rugged raster of the generator's smooth tiles (the slopes) that holds anywhere, so the share is
-# measured on its step-like tiles only
-EDGE_M = 0.02
 # The protocol's numbers (module docstring); the command's defaults and every other evaluation read these.
 DEFAULTS = {"difficulty": 1.0, "terrain_seed": 1000, "tile_size": 12.0, "trials": 100, "distance": 5.0, "seconds": 20.0,
             "radius": 0.5}
-
-
-def on_edge(height_at, foot_xy: np.ndarray, radius: float = R.FOOT_RADIUS, edge: float = EDGE_M) -> np.ndarray:
-    """[...] whether the ground within ``radius`` of each foot (``foot_xy`` [..., 2]; its centre and four
-    points a radius away along x and y) spans more than ``edge``: the foot is on a step's or box's
-    edge, where a step up catches the toe and a loaded foot slides off, not on a tread."""
-    offsets = np.array([[0.0, 0.0], [radius, 0.0], [-radius, 0.0], [0.0, radius], [0.0, -radius]])
-    h = np.stack([height_at(foot_xy + o) for o in offsets], -1)
-    return h.max(-1) - h.min(-1) > edge
 
 
 def protocol(terrain: str, difficulty: float, terrain_seed: int, tile_size: float, distance: float, seconds: float) -> dict:
@@ -149,7 +136,7 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
     history = np.repeat(env.state["qpos"][None, :, :2], int(round(STALL_S / env.dt)), 0)
     front = np.array([leg.endswith("F") for leg in R.LEG_NAMES])
     loaded_steps, edge_steps = np.zeros(2), np.zeros(2)  # (front, hind) loaded foot steps, and those on an edge
-    step_like = all(tile.kind != SMOOTH for tile in env.terrain.tiles)
+    edges_counted = bool(step_like(env.terrain.tiles).all())
     with torch.no_grad():
         for t in range(steps - 1):
             xy = env.state["qpos"][:, :2].copy()
@@ -176,9 +163,10 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             near = walking & (np.linalg.norm(env.goal - s["qpos"][:, :2], axis=1) < radius)
             first_reach[near] = (t + 1) * env.dt
             history[t % len(history)] = s["qpos"][:, :2]
-            if step_like:
+            if edges_counted:
                 loaded = (s["foot_force"] > UNLOADED_N) & alive[:, None]
-                edge = loaded & on_edge(lambda xy: env.worlds.height_at(xy, env.tile_of), s["foot_pos"][:, :, :2])
+                edge = alive[:, None] & loaded_on_edge(lambda xy: env.worlds.height_at(xy, env.tile_of),
+                                                       s["foot_pos"], s["foot_force"])
                 for k, legs in enumerate((front, ~front)):
                     loaded_steps[k] += loaded[:, legs].sum()
                     edge_steps[k] += edge[:, legs].sum()
@@ -206,8 +194,8 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             "standing_short": int(standing.sum()), "standing_short_distance_m": mean(final[standing]),
             "standing_short_heading_error_deg": mean(heading_error[standing]),
             # of the loaded foot steps of robots not fallen, front and hind legs, the share on an edge
-            # (on_edge; None on the slopes, whose rugged raster has edges everywhere)
-            "loaded_feet_on_edge": None if not step_like else
+            # (envs/foot_edges.py; None on the slopes, whose rugged raster has edges everywhere)
+            "loaded_feet_on_edge": None if not edges_counted else
             {leg: float(e / max(n, 1)) for leg, e, n in zip(("front", "hind"), edge_steps, loaded_steps)}}
 
 

@@ -48,6 +48,7 @@ rewards:
   position_tracking: {weight: 15.0, reach_time: 1.0, radius: 2.0}  # 15 r_reach; T_r is not given in the paper (1 s: ours)
   heading_velocity:  {weight: 5.0, min_distance: 0.15, unit_direction: 1.0}  # 5 r_vel; unit_direction 0: <v, d> as the paper writes it
   overspeed:         {weight: 0.0}                                 # not in the paper: max(|v| - v_cmd, 0)^2 (0: off, the paper's table)
+  feet_edge:         {weight: 0.0}                                 # not in the paper: loaded feet on a step's edge (envs/foot_edges.py; 0: off)
   joint_residual:    {weight: -0.1}                                # -0.1 sum a_res^2
   action_rate:       {weight: -0.005}                              # -0.005 sum (a_res,t - a_res,t-1 + a_t - a_t-1)^2, on a + a_res
   collision:         {weight: -1.0}                                # -sum_{thigh, shank} c_k

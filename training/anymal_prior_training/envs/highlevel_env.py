@@ -47,6 +47,7 @@ from anymal_prior_sim.params import ConfigError
 from anymal_prior_sim.terrain import TerrainParams, generate
 
 from .backend import PhysicsBackend, TileWorldBackend, base_frame, push
+from .foot_edges import loaded_on_edge, step_like
 from .frozen_prior import FrozenPrior
 from .rewards import RewardTable, StepData, TaskData
 from .swing_fold import swing_fold
@@ -156,6 +157,9 @@ class HighLevelEnv(VecEnv):
             self.cone_held = np.full((n, self.cone.size), self.cone.max_range, dtype=np.float32)
             self.cone_stale = np.ones(n, dtype=bool)
         self.rewards = RewardTable(cfg["rewards"], self.dt, n)
+        # the feet-on-edge flags cost five raster lookups a foot: computed only for a table that charges them
+        self.count_edges = cfg["rewards"].get("feet_edge", {}).get("weight", 0.0) != 0.0
+        self.step_like = step_like(self.terrain.tiles)
         names = [m["name"] for m in prior.runtime.motions if e["nominal_motion"] in m["name"]]
         if not names:
             raise ConfigError(f"env.nominal_motion: {e['nominal_motion']!r} names no motion of the prior")
@@ -235,7 +239,8 @@ class HighLevelEnv(VecEnv):
         data = StepData(base["lin_vel"], base["ang_vel"], base["gravity"], s["joint_pos"],
                         (s["joint_vel"] - self.last_joint_vel) / self.dt, s["torque"], self.action, self.last_action,
                         foot_vel, self.last_foot_vel, s["foot_force"], s["thigh_contact"], s["shank_contact"],
-                        {}, self.actuation.effort_limit, s["torque_demand"], task)
+                        {}, self.actuation.effort_limit, s["torque_demand"], task,
+                        self._feet_on_edge(s) if self.count_edges else None)
         reward = self.rewards.compute(data)
         self.last_joint_vel, self.last_foot_pos, self.last_foot_vel = s["joint_vel"].copy(), s["foot_pos"].copy(), foot_vel
         done = fell | time_out
@@ -284,6 +289,11 @@ class HighLevelEnv(VecEnv):
         return types
 
     # --- internals ---------------------------------------------------------------------------
+    def _feet_on_edge(self, s: dict) -> np.ndarray:
+        """[N, 4] loaded feet on an edge, on the robots whose tile is step-like (``foot_edges``)."""
+        edge = loaded_on_edge(lambda xy: self.worlds.height_at(xy, self.tile_of), s["foot_pos"], s["foot_force"])
+        return edge & self.step_like[self.tile_of][:, None]
+
     def _by_type(self, prefix: str, ids: np.ndarray, flags: np.ndarray) -> dict[str, torch.Tensor]:
         """``{prefix/type: the flags of that type's robots}``, one entry per episode or goal: rsl-rl's
         logger concatenates them over an iteration, so the logged mean is the iteration's share by

@@ -37,6 +37,7 @@ class StepData:
     effort_limit: float
     torque_demand: np.ndarray | None = None  # [N, 12] |PD torque| before the motor's limits
     task: "TaskData | None" = None             # the high-level's goal task (None in the low-level)
+    feet_on_edge: np.ndarray | None = None   # [N, 4] bool: loaded feet on a step's edge (envs/foot_edges.py), where a table asks
 
 
 @dataclass
@@ -156,6 +157,17 @@ def overspeed(s: StepData) -> np.ndarray:
     return np.clip(np.linalg.norm(s.lin_vel[:, :2], axis=-1) - t.velocity_command, 0.0, None) ** 2
 
 
+def feet_edge(s: StepData) -> np.ndarray:
+    """Number of loaded feet standing on a step's or box's edge (``envs/foot_edges.py``): not in the
+    paper. Extreme Parkour (Cheng et al. 2023) charges feet on edges as well; here it is the
+    perceptive foot placement the stairs need, as a dense signal where the task's terms pay only for
+    the climb it enables. Counted on step-like tiles only (the slopes' raster has edges everywhere)."""
+    if s.feet_on_edge is None:
+        raise ValueError("rewards.feet_edge: needs the feet-on-edge flags, which the high-level environment computes "
+                         "when its table has this term; this environment has none")
+    return s.feet_on_edge.sum(-1).astype(np.float64)
+
+
 def joint_residual(s: StepData) -> np.ndarray:
     """sum_i a_res,i^2."""
     return np.sum(_task(s, "joint_residual").residual ** 2, -1)
@@ -183,7 +195,7 @@ def termination(s: StepData) -> np.ndarray:
 TERMS: dict[str, Callable[..., np.ndarray]] = {f.__name__: f for f in (
     lin_vel_tracking, ang_vel_tracking, joint_pos_tracking, joint_pos_fine, gravity_tracking, action_rate, collision,
     torque_limits, torques, joint_acc, feet_acc, contact_forces,
-    position_tracking, heading_velocity, overspeed, joint_residual, stand_still, stand_pose, termination)}
+    position_tracking, heading_velocity, overspeed, feet_edge, joint_residual, stand_still, stand_pose, termination)}
 
 
 class RewardTable:
@@ -210,6 +222,8 @@ class RewardTable:
     def compute(self, s: StepData) -> np.ndarray:
         total = 0.0
         for name, fn, w, params in self.terms:
+            if w == 0.0:  # a term switched off adds nothing and logs 0; it may need inputs this step lacks
+                continue
             r = w * fn(s, **params) * self.dt
             self.episode_sums[name] += r
             total = total + r
