@@ -51,3 +51,12 @@ def test_a_window_that_is_no_slice_is_refused_with_the_form_expected(tmp_path, c
             raise AssertionError(f"--windows {bad} was taken")
         err = capsys.readouterr().err
         assert "expected A:B" in err and repr(bad) in err
+
+
+def test_a_window_gives_the_reward_terms_a_change_is_read_against(tmp_path, capsys):
+    text = "".join(block(i, 1.0, 0.1, 1.0) + f" Episode_Reward/feet_edge: {-0.5 * i}\n"
+                   f" Episode_Reward/heading_velocity: 1.25\n" for i in range(4))
+    (tmp_path / "run.log").write_text(text)
+    assert compare_runs.main([str(tmp_path / "run.log"), "--smooth", "1", "--windows=-2:"]) == 0
+    out = capsys.readouterr().out
+    assert "term/heading_velocity 1.25, term/feet_edge -1.25" in out  # iterations 2 and 3: -1.0 and -1.5

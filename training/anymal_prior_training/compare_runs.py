@@ -6,7 +6,7 @@
 Prints, per run, iterations done, mean collection and learning time per iteration, and the mean
 reward and episode length reached at the same wall time as the shortest run; plots both curves.
 ``--windows A:B``: the mean reward (and, where the log has them, the distillation's behaviour loss,
-the teacher's reached and fall rates and curriculum levels) over logged iterations A to B-1 of
+the teacher's reached and fall rates, curriculum levels and the reward terms ``TERMS_SHOWN``) over logged iterations A to B-1 of
 each run, as a Python slice (``--windows=-100:``: the last 100). Logs may be gzipped.
 """
 
@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 
 from anymal_prior_sim.terrain import TILE_TYPES as TYPES  # noqa: E402
 
+TERMS_SHOWN = ("heading_velocity", "feet_edge")
 FIELDS = {"reward": r"Mean reward:\s+(-?[\d.]+)", "length": r"Mean episode length:\s+([\d.]+)",
           "collection": r"Collection time:\s+([\d.]+)s", "learning": r"Learning time:\s+([\d.]+)s",
           "elapsed": r"Time elapsed:\s+(\d+):(\d+):(\d+)"}
@@ -36,12 +37,14 @@ OPTIONAL = {"behavior": r"Mean behavior loss:\s+([\d.]+)",  # distillation's; Na
                TYPES},
             # per-episode falls and per-goal reached shares by terrain type (logs from 2026-12-23 on)
             **{f"falls/{t}": rf"Falls/{t}:\s+([\d.]+)" for t in TYPES},
-            **{f"reached/{t}": rf"Reached/{t}:\s+([\d.]+)" for t in TYPES}}
+            **{f"reached/{t}": rf"Reached/{t}:\s+([\d.]+)" for t in TYPES},
+            # reward terms a run's change is read against (weighted, per second of episode)
+            **{f"term/{n}": rf"Episode_Reward/{n}:\s+(-?[\d.]+)" for n in TERMS_SHOWN}}
 
 # what a window prints beside the mean reward, where the log has it: (key, label, decimals)
 WINDOW_EXTRAS = [("behavior", "behaviour loss", 4), ("reconstruction", "reconstruction loss", 4),
                  ("reached", "reached", 2), ("fall", "falls", 2),
-                 *((k, k, 2) for k in OPTIONAL if k.startswith(("level/", "falls/", "reached/")))]
+                 *((k, k, 2) for k in OPTIONAL if k.startswith(("level/", "falls/", "reached/", "term/")))]
 
 
 def parse(path: pathlib.Path) -> dict[str, np.ndarray]:
