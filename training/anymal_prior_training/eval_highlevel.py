@@ -37,7 +37,7 @@ from anymal_prior_sim import robot as R
 from anymal_prior_sim.params import ConfigError
 
 from . import config as cfgmod
-from .envs.foot_edges import loaded_on_edge, step_like
+from .envs.foot_edges import on_edge, step_like
 from .envs.swing_fold import UNLOADED_N
 from .highlevel import check_action_settings, load_config, make_env
 from .lowlevel import runner_config
@@ -165,8 +165,7 @@ def evaluate(checkpoint: pathlib.Path, config: pathlib.Path, terrain: str, trial
             history[t % len(history)] = s["qpos"][:, :2]
             if edges_counted:
                 loaded = (s["foot_force"] > UNLOADED_N) & alive[:, None]
-                edge = alive[:, None] & loaded_on_edge(lambda xy: env.worlds.height_at(xy, env.tile_of),
-                                                       s["foot_pos"], s["foot_force"])
+                edge = loaded & on_edge(lambda xy: env.worlds.height_at(xy, env.tile_of), s["foot_pos"][:, :, :2])
                 for k, legs in enumerate((front, ~front)):
                     loaded_steps[k] += loaded[:, legs].sum()
                     edge_steps[k] += edge[:, legs].sum()
