@@ -9,8 +9,8 @@ it reached (``reach_distance`` 0.3 m held ``reach_dwell_s`` 0.5 s) the core play
 stance, and the robot must stay put for 5 s; then a goal 3 m away in another direction.
 
 The bounds come from 13 runs of this protocol with the student of iteration 2100 (yaw and second
-goal's direction drawn per seed, seeds 0-12; the shipped 4950 of run s22b walks seeds 0-5 without a
-fall, s22a's 4950 fell in seed 1): goal 1 reached in 2.84-2.98 s, goal 2 in 2.96-6.62 s; while at the goal the base moved
+goal's direction drawn per seed, seeds 0-12; s22b's 4950 and the shipped 18250 of run s29s walk seeds
+0-5 without a fall, s22a's 4950 fell in seed 1: tests/benchmarks/stand_still.py): goal 1 reached in 2.84-2.98 s, goal 2 in 2.96-6.62 s; while at the goal the base moved
 0.034-0.055 m at most from where the goal was reported reached, at a mean planar speed of
 0.011-0.043 m/s, and never fell (a one-off probe; this test runs seeds 0-2). With the core's reach
 test off (the student kept steering toward the goal it stands on, seeds 0-5), the base kept moving
