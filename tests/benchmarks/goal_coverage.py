@@ -2,7 +2,7 @@
 evaluation's, by the environment's own goal placement (``HighLevelEnv._new_goals``).
 
 The evaluation puts every goal 5 m from the tile's centre, so on a pyramid it lies at the end of the
-flight or past it (stairs: 8 steps of 0.3 m from the 2 m platform's edge; slopes: the 3 m run).
+flight or past it (stairs: the top ring 2.1 m past the 2 m platform's edge; slopes: the 3 m run).
 Training draws ``env.goal_distance`` from a start on the platform and keeps the first draw that fits
 the tile ``goal_margin`` inside its edges, which favours the short draws. A curriculum level is won
 on the goals training gives, so this prints how many of them ask for the whole flight ("whole
@@ -29,8 +29,10 @@ PYRAMIDS = ("stairs_up", "stairs_down", "slope_up", "slope_down")
 
 
 def flight(name: str, p) -> tuple[float, float]:
-    """[m] (start, length) of a pyramid tile's stairs or slope, as Chebyshev distance from its centre."""
-    return p.platform / 2, p.max_steps * p.step_width if name.startswith("stairs") else p.slope_run
+    """[m] (start, length) of a pyramid tile's stairs or slope, as Chebyshev distance from its centre.
+    The stairs' ring ``max_steps`` (the top, or the bottom going down) begins ``max_steps - 1`` step
+    widths out (``terrain._stairs``: ring k from (k - 1) widths past the platform)."""
+    return p.platform / 2, (p.max_steps - 1) * p.step_width if name.startswith("stairs") else p.slope_run
 
 
 def first_goals(env, resets: int) -> dict[str, list[tuple[float, float]]]:
